@@ -1,0 +1,47 @@
+"""musclebench: which Hill-type sub-models explain isometric contraction experiments best.
+
+Public API
+----------
+- plugins: :func:`get_registry`, :func:`combinations`, :func:`combination`
+- writing plugins: :data:`hookimpl`, :func:`param`, :class:`ParameterSet`,
+  :class:`ActivationModel`, :class:`EccentricBranch`, :class:`SeriesElement`
+- simulation: :class:`Protocol`, :func:`simulate_ice`
+"""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .errors import (  # noqa: E402
+    DatasetError, FitError, IllPosedStateError, MusclebenchError, ParameterError, PluginError,
+    ProtocolError, SimulationError,
+)
+from .hookspecs import hookimpl  # noqa: E402
+from .model.roles import ActivationModel, EccentricBranch, SeriesElement  # noqa: E402
+from .parameters import ParameterSet, param  # noqa: E402
+
+__all__ = [
+    "__version__", "hookimpl", "param", "ParameterSet", "ActivationModel", "EccentricBranch",
+    "SeriesElement", "MusclebenchError", "ParameterError", "ProtocolError", "PluginError",
+    "DatasetError", "SimulationError", "IllPosedStateError", "FitError",
+    "get_registry", "combinations", "combination", "Protocol", "simulate_ice",
+]
+
+
+def __getattr__(name: str):
+    # Lazy imports keep ``import musclebench`` light for plugin modules.
+    if name in ("get_registry", "build_registry"):
+        from . import registry
+        return getattr(registry, name)
+    if name in ("combinations", "combination", "Combination", "ModelParameters"):
+        from .model import combination as _c
+        return getattr(_c, name)
+    if name in ("Protocol", "simulate_ice", "ICEResult"):
+        from . import simulate
+        return getattr(simulate, name)
+    if name in ("load_dataset", "Dataset", "Trial"):
+        from .data import dataset as _d
+        return getattr(_d, name)
+    if name in ("compare", "Ranking"):
+        from . import compare as _cmp
+        return getattr(_cmp, name)
+    raise AttributeError(f"module 'musclebench' has no attribute {name!r}")

@@ -1,0 +1,1 @@
+"""The physics shared by every combination: element laws, roles, combination, equilibrium."""

@@ -1,0 +1,162 @@
+"""A combination of one sub-model per role, and the parameter values of a full model."""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Iterator, Mapping, Optional
+
+from ..errors import ParameterError
+from ..parameters import ParamSpec, ParameterSet, specs, validate
+from .elements import CE_FITTED_BY_DEFAULT, CEParameters
+from .roles import ROLES, ActivationModel, EccentricBranch, SeriesElement, SubModel
+
+#: Parameter groups of a full model, in order: the core CE, then one per role.
+GROUPS = ("ce",) + ROLES
+
+
+@dataclass(frozen=True)
+class Combination:
+    """One activation model, one eccentric branch and one series element."""
+
+    activation: ActivationModel
+    eccentric: EccentricBranch
+    series: SeriesElement
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.activation.name, self.eccentric.name, self.series.name)
+
+    @property
+    def name(self) -> str:
+        """``activation/eccentric/series``, e.g. ``hatze/haeufle2014/undamped``."""
+        return "/".join(self.key)
+
+    def submodel(self, role: str) -> SubModel:
+        return getattr(self, role)
+
+    @property
+    def compiled(self) -> bool:
+        """True if every role has a compiled kernel variant (fast path)."""
+        return all(self.submodel(r).kernel is not None for r in ROLES)
+
+    def parameter_models(self) -> dict[str, type[ParameterSet]]:
+        return {"ce": CEParameters, **{r: self.submodel(r).Parameters for r in ROLES}}
+
+    def specs(self) -> dict[str, ParamSpec]:
+        """Every parameter of the model by qualified name (``group.name``)."""
+        out: dict[str, ParamSpec] = {}
+        for group, model in self.parameter_models().items():
+            for sp in specs(model):
+                out[f"{group}.{sp.name}"] = sp
+        return out
+
+    def fitted_by_default(self) -> list[str]:
+        names = [f"ce.{n}" for n in CE_FITTED_BY_DEFAULT]
+        for r in ROLES:
+            names += [f"{r}.{n}" for n in self.submodel(r).fitted_by_default]
+        return names
+
+    def exclusive_groups(self) -> list[tuple[str, ...]]:
+        return [tuple(f"{r}.{n}" for n in g) for r in ROLES for g in self.submodel(r).exclusive]
+
+    def parameters(self, preset: object = None, values: Optional[Mapping[str, float]] = None
+                   ) -> "ModelParameters":
+        """Parameter values: defaults, then the preset, then ``values`` (qualified names).
+
+        Parameters
+        ----------
+        preset
+            A :class:`musclebench.presets.Preset`, a preset name, or ``None``.
+        values
+            Overrides by qualified name, e.g. ``{"activation.m": 12.0}``.
+        """
+        if isinstance(preset, str):
+            from ..registry import get_registry
+
+            preset = get_registry().preset(preset)
+        groups: dict[str, dict[str, float]] = {g: {} for g in GROUPS}
+        if preset is not None:
+            for g, model in self.parameter_models().items():
+                name = "core" if g == "ce" else self.submodel(g).name
+                groups[g].update(preset.for_submodel(g, name, set(model.model_fields)))  # type: ignore
+        _merge_qualified(groups, values or {}, self)
+        built = {g: validate(m, groups[g], g) for g, m in self.parameter_models().items()}
+        return ModelParameters(combination=self, **built)
+
+
+def _merge_qualified(groups: dict[str, dict[str, float]], values: Mapping[str, float],
+                     comb: Combination) -> None:
+    problems = []
+    for qual, value in values.items():
+        group, _, name = qual.partition(".")
+        if group not in groups or not name:
+            problems.append(
+                f"unknown parameter {qual!r}: names are qualified by group "
+                f"({', '.join(GROUPS)}), e.g. 'activation.m'"
+            )
+            continue
+        groups[group][name] = value
+    if problems:
+        raise ParameterError("; ".join(problems))
+
+
+@dataclass(frozen=True)
+class ModelParameters:
+    """Validated parameter values of one combination, one frozen pydantic model per group."""
+
+    combination: Combination
+    ce: CEParameters
+    activation: ParameterSet
+    eccentric: ParameterSet
+    series: ParameterSet
+
+    def group(self, g: str) -> ParameterSet:
+        return getattr(self, g)
+
+    def flat(self) -> dict[str, float]:
+        """``{qualified name: value}`` for every parameter."""
+        return {f"{g}.{k}": float(v) for g in GROUPS for k, v in self.group(g).model_dump().items()}
+
+    def replace(self, values: Mapping[str, float]) -> "ModelParameters":
+        """A copy with some values changed (validated, qualified names)."""
+        groups = {g: self.group(g).model_dump() for g in GROUPS}
+        _merge_qualified(groups, values, self.combination)
+        models = self.combination.parameter_models()
+        built = {g: validate(models[g], groups[g], g) for g in GROUPS}
+        return ModelParameters(combination=self.combination, **built)
+
+
+def combinations(registry=None, activation=None, eccentric=None, series=None
+                 ) -> Iterator[Combination]:
+    """Every combination of registered sub-models, optionally restricted by name lists.
+
+    Parameters
+    ----------
+    registry
+        A :class:`musclebench.registry.Registry`; the installed plugins by default.
+    activation, eccentric, series
+        Sequences of names to keep for that role (``None``: all).
+    """
+    from ..registry import get_registry
+
+    reg = registry or get_registry()
+    chosen = []
+    for role, names in zip(ROLES, (activation, eccentric, series)):
+        if names is None:
+            chosen.append(list(reg.submodels[role].values()))
+        else:
+            chosen.append([reg.get(role, n) for n in names])
+    for a, e, s in itertools.product(*chosen):
+        yield Combination(a, e, s)  # type: ignore[arg-type]
+
+
+def combination(activation: str, eccentric: str, series: str, registry=None) -> Combination:
+    """Build a combination from its three sub-model names."""
+    from ..registry import get_registry
+
+    reg = registry or get_registry()
+    return Combination(
+        reg.get("activation", activation),  # type: ignore[arg-type]
+        reg.get("eccentric", eccentric),  # type: ignore[arg-type]
+        reg.get("series", series),  # type: ignore[arg-type]
+    )

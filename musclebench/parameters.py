@@ -1,0 +1,137 @@
+"""Parameter models: one source of truth for defaults, bounds, units and descriptions.
+
+Each sub-model declares a frozen pydantic model whose fields are made with :func:`param`.
+Parameter names are qualified by role everywhere outside the plugin (``activation.m``,
+``eccentric.S_e``), in the spirit of lmfit's prefixes for composed models.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import ParameterError
+
+
+def param(default: float, lower: float, upper: float, unit: str, description: str) -> Any:
+    """Declare one model parameter.
+
+    Parameters
+    ----------
+    default
+        Value used when nothing else is given.
+    lower, upper
+        Finite inclusive bounds; also the bounds of a fit.
+    unit
+        SI unit ("1" for dimensionless).
+    description
+        One line.
+    """
+    if not (math.isfinite(lower) and math.isfinite(upper) and lower < upper):
+        raise ValueError(f"bounds must be finite with lower < upper, got [{lower}, {upper}]")
+    if not lower <= default <= upper:
+        raise ValueError(f"default {default} outside [{lower}, {upper}]")
+    return Field(
+        default=default,
+        ge=lower,
+        allow_inf_nan=False,
+        le=upper,
+        description=description,
+        json_schema_extra={"unit": unit, "lower": lower, "upper": upper},
+    )
+
+
+class ParameterSet(BaseModel):
+    """Base class of every parameter model: frozen, unknown fields rejected, floats only."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=False)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """What is known about one parameter, independent of its value."""
+
+    name: str
+    default: float
+    lower: float
+    upper: float
+    unit: str
+    description: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "default": self.default,
+            "lower": self.lower,
+            "upper": self.upper,
+            "unit": self.unit,
+            "description": self.description,
+        }
+
+
+def specs(model: type[ParameterSet]) -> list[ParamSpec]:
+    """The parameter specifications of a parameter model, in field order."""
+    out = []
+    for name, field in model.model_fields.items():
+        extra = field.json_schema_extra or {}
+        if not isinstance(extra, dict) or "unit" not in extra:
+            raise TypeError(f"{model.__name__}.{name} was not declared with musclebench.param()")
+        out.append(
+            ParamSpec(
+                name=name,
+                default=float(field.default),
+                lower=float(extra["lower"]),
+                upper=float(extra["upper"]),
+                unit=str(extra["unit"]),
+                description=field.description or "",
+            )
+        )
+    return out
+
+
+def validate(model: type[ParameterSet], values: Mapping[str, Any], prefix: str) -> ParameterSet:
+    """Build a parameter model, turning pydantic errors into one clear :class:`ParameterError`.
+
+    Messages name the qualified parameter, the value and the bound, for example
+    ``activation.m = -1.0 is below its lower bound 0.5 (unit 1/s)``.
+    """
+    try:
+        return model(**dict(values))
+    except ValidationError as exc:
+        by_name = {s.name: s for s in specs(model)}
+        lines = []
+        for err in exc.errors():
+            loc = ".".join(str(x) for x in err["loc"])
+            qual = f"{prefix}.{loc}" if prefix else loc
+            value = err.get("input")
+            spec = by_name.get(str(err["loc"][0])) if err["loc"] else None
+            kind = err["type"]
+            if kind == "extra_forbidden":
+                known = ", ".join(f"{prefix}.{n}" for n in by_name)
+                lines.append(f"unknown parameter {qual!r} (known: {known})")
+            elif kind in ("greater_than_equal", "greater_than") and spec:
+                lines.append(
+                    f"{qual} = {value!r} is below its lower bound {spec.lower:g} (unit {spec.unit})"
+                )
+            elif kind in ("less_than_equal", "less_than") and spec:
+                lines.append(
+                    f"{qual} = {value!r} is above its upper bound {spec.upper:g} (unit {spec.unit})"
+                )
+            elif kind == "finite_number":
+                lines.append(f"{qual} = {value!r} is not a finite number")
+            else:
+                lines.append(f"{qual} = {value!r}: {err['msg']}")
+        raise ParameterError("; ".join(lines)) from None
+
+
+def as_float(text: str, name: str) -> float:
+    """Parse a command-line value for parameter ``name``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ParameterError(f"{name} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ParameterError(f"{name} = {text!r} is not a finite number")
+    return value

@@ -1,0 +1,214 @@
+"""Plugin discovery and the registry of sub-models and presets.
+
+Built-in and third-party plugins travel the same path: each is a module named by an entry point
+in the group ``musclebench.plugins``; its hook implementations (see :mod:`musclebench.hookspecs`)
+register sub-models and presets. A plugin that fails to import, raises in a hook or registers
+something invalid is recorded in :attr:`Registry.problems` by name and skipped; the others load.
+"""
+from __future__ import annotations
+
+import importlib.metadata as md
+from dataclasses import dataclass, field
+from typing import Iterable, Optional
+
+import pluggy
+
+from . import hookspecs
+from .errors import PluginError
+from .model.roles import ROLES, ActivationModel, EccentricBranch, SeriesElement, SubModel
+from .parameters import ParameterSet, specs
+
+ENTRY_POINT_GROUP = "musclebench.plugins"
+_ROLE_CLASS = {"activation": ActivationModel, "eccentric": EccentricBranch, "series": SeriesElement}
+
+
+@dataclass(frozen=True)
+class PluginProblem:
+    """Why a plugin (or one thing it registered) was skipped."""
+
+    plugin: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"plugin {self.plugin!r}: {self.message}"
+
+
+@dataclass(frozen=True)
+class Provider:
+    """Which plugin and distribution provided a sub-model."""
+
+    plugin: str
+    package: str
+    version: str
+
+
+@dataclass
+class Registry:
+    """Every sub-model and preset the loaded plugins registered."""
+
+    submodels: dict[str, dict[str, SubModel]] = field(
+        default_factory=lambda: {r: {} for r in ROLES}
+    )
+    providers: dict[tuple[str, str], Provider] = field(default_factory=dict)
+    presets: dict[str, object] = field(default_factory=dict)
+    problems: list[PluginProblem] = field(default_factory=list)
+
+    def get(self, role: str, name: str) -> SubModel:
+        """The sub-model ``name`` of ``role``; :class:`PluginError` naming the choices if unknown."""
+        if role not in self.submodels:
+            raise PluginError(f"unknown role {role!r} (roles: {', '.join(ROLES)})")
+        try:
+            return self.submodels[role][name]
+        except KeyError:
+            known = ", ".join(sorted(self.submodels[role])) or "none"
+            raise PluginError(f"no {role} sub-model named {name!r} (available: {known})") from None
+
+    def names(self, role: str) -> list[str]:
+        return list(self.submodels[role])
+
+    def preset(self, name: str):
+        try:
+            return self.presets[name]
+        except KeyError:
+            known = ", ".join(sorted(self.presets)) or "none"
+            raise PluginError(f"no parameter preset named {name!r} (available: {known})") from None
+
+    # -- registration -------------------------------------------------------------------------
+    def _add_submodel(self, obj: object, provider: Provider) -> None:
+        problem = _check_submodel(obj)
+        if problem:
+            self.problems.append(PluginProblem(provider.plugin, problem))
+            return
+        key = (obj.role, obj.name)  # type: ignore[attr-defined]
+        if key in self.providers:
+            self.problems.append(
+                PluginProblem(
+                    provider.plugin,
+                    f"{obj.role} sub-model {obj.name!r} is already registered by "  # type: ignore
+                    f"plugin {self.providers[key].plugin!r}; skipped",
+                )
+            )
+            return
+        self.submodels[obj.role][obj.name] = obj  # type: ignore[attr-defined]
+        self.providers[key] = provider
+
+    def _add_preset(self, obj: object, provider: Provider) -> None:
+        from .presets import Preset
+
+        if not isinstance(obj, Preset):
+            self.problems.append(
+                PluginProblem(provider.plugin, f"register_presets got {obj!r}, not a Preset")
+            )
+        elif obj.name in self.presets:
+            self.problems.append(
+                PluginProblem(provider.plugin, f"preset {obj.name!r} is already registered")
+            )
+        else:
+            self.presets[obj.name] = obj
+
+
+def _check_submodel(obj: object) -> Optional[str]:
+    role = getattr(obj, "role", None)
+    if role not in _ROLE_CLASS:
+        return f"registered {obj!r}, which is not an activation, eccentric or series sub-model"
+    if not isinstance(obj, _ROLE_CLASS[role]):
+        return f"{obj!r} claims role {role!r} but does not subclass {_ROLE_CLASS[role].__name__}"
+    name = getattr(obj, "name", "")
+    if not isinstance(name, str) or not name or any(c.isspace() or c in "+.=," for c in name):
+        return f"{role} sub-model has an invalid name {name!r} (non-empty, no spaces or + . = ,)"
+    model = getattr(obj, "Parameters", None)
+    if not (isinstance(model, type) and issubclass(model, ParameterSet)):
+        return f"{role} {name!r}: Parameters must subclass musclebench.ParameterSet"
+    try:
+        fields = {s.name for s in specs(model)}
+        model()
+    except Exception as exc:  # noqa: BLE001 - any failure here is the plugin's
+        return f"{role} {name!r}: invalid parameter model: {exc}"
+    for p in obj.fitted_by_default:  # type: ignore[attr-defined]
+        if p not in fields:
+            return f"{role} {name!r}: fitted_by_default names unknown parameter {p!r}"
+    for group in obj.exclusive:  # type: ignore[attr-defined]
+        for p in group:
+            if p not in fields:
+                return f"{role} {name!r}: exclusive names unknown parameter {p!r}"
+    return None
+
+
+def _distribution_of(ep: md.EntryPoint) -> tuple[str, str]:
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return "unknown", "unknown"
+    return dist.metadata["Name"], dist.version
+
+
+def build_registry(
+    extra_plugins: Iterable[object] = (), entry_points: bool = True
+) -> Registry:
+    """Load plugins and collect what they register.
+
+    Parameters
+    ----------
+    extra_plugins
+        Plugin modules or objects to register in addition to (or, with ``entry_points=False``,
+        instead of) those found through the entry-point group ``musclebench.plugins``.
+    entry_points
+        Discover installed plugins.
+    """
+    pm = pluggy.PluginManager(hookspecs.PROJECT)
+    pm.add_hookspecs(hookspecs)
+    reg = Registry()
+    providers: dict[int, Provider] = {}
+
+    def add(plugin: object, provider: Provider) -> None:
+        try:
+            pm.register(plugin, name=provider.plugin)
+        except Exception as exc:  # noqa: BLE001 - pluggy validation of a broken plugin
+            reg.problems.append(PluginProblem(provider.plugin, f"cannot register: {exc}"))
+            return
+        providers[id(plugin)] = provider
+
+    if entry_points:
+        for ep in sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+            package, version = _distribution_of(ep)
+            try:
+                plugin = ep.load()
+            except Exception as exc:  # noqa: BLE001 - a plugin that fails to import
+                reg.problems.append(
+                    PluginProblem(ep.name, f"failed to import {ep.value!r}: {type(exc).__name__}: {exc}")
+                )
+                continue
+            if pm.is_registered(plugin):
+                continue
+            add(plugin, Provider(ep.name, package, version))
+    for i, plugin in enumerate(extra_plugins):
+        name = getattr(plugin, "__name__", None) or f"{type(plugin).__name__}-{i}"
+        add(plugin, Provider(name, "(in-process)", "n/a"))
+
+    for hook_name, adder in (("register_submodels", reg._add_submodel),
+                             ("register_presets", reg._add_preset)):
+        caller = getattr(pm.hook, hook_name)
+        for impl in reversed(caller.get_hookimpls()):  # registration order
+            provider = providers.get(id(impl.plugin), Provider(impl.plugin_name, "?", "?"))
+            collected: list[object] = []
+            try:
+                impl.function(register=collected.append)
+            except Exception as exc:  # noqa: BLE001 - isolate a plugin that raises
+                reg.problems.append(
+                    PluginProblem(provider.plugin, f"{hook_name} raised {type(exc).__name__}: {exc}")
+                )
+                continue
+            for obj in collected:
+                adder(obj, provider)
+    reg.submodels = {r: dict(sorted(d.items())) for r, d in reg.submodels.items()}
+    return reg
+
+
+_default: Optional[Registry] = None
+
+
+def get_registry(refresh: bool = False) -> Registry:
+    """The process-wide registry of installed plugins (built once, on first use)."""
+    global _default
+    if _default is None or refresh:
+        _default = build_registry()
+    return _default

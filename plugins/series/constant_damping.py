@@ -1,0 +1,29 @@
+"""SEE with force-independent serial damping: F_SDE = d_max (v_MTC − v_CE)."""
+from musclebench import hookimpl, param
+from musclebench.kernels import SER_CONSTANT_DAMPED
+
+from ._see import SEEBase, SEEParameters, d_max
+
+
+class ConstantDampingParameters(SEEParameters):
+    D_SE: float = param(0.3, 0.0, 5.0, "1", "dimensionless serial damping")
+
+
+class ConstantDamping(SEEBase):
+    name = "constant-damping"
+    Parameters = ConstantDampingParameters
+    fitted_by_default = ("D_SE",)
+    kernel = SER_CONSTANT_DAMPED
+    citation = "MODEL.md §4"
+    description = "nonlinear SEE with constant serial damping"
+
+    def damping(self, ce, p):
+        return d_max(p.D_SE, ce), 1.0
+
+    def sde_force(self, dv, f_ce_pee, ce, p):
+        return d_max(p.D_SE, ce) * dv
+
+
+@hookimpl
+def register_submodels(register):
+    register(ConstantDamping())

@@ -1,0 +1,1 @@
+"""Output: atomic file writing, tables, figures and reports."""

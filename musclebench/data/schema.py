@@ -1,0 +1,248 @@
+"""The dataset format: metadata models of ``dataset.toml`` and the plausibility limits.
+
+A dataset is a directory holding two plain-text files (see ``docs/datasets.md``):
+
+- ``dataset.toml``: metadata, validated by :class:`DatasetMetadata` (extra fields forbidden);
+- ``trials.csv``: long format, header exactly ``trial,l_mtc,time,force`` in m, s, N.
+
+Both files are readable with the Python standard library alone (``tomllib``, ``csv``); this
+module adds the checks musclebench needs before fitting: units, protocol, preset and the
+qualified parameter names of ``fixed_parameters`` and ``[truth]``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Optional
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+#: Format identifier written to (and accepted in) ``dataset.toml``.
+FORMAT = "musclebench-dataset/1"
+TOML_NAME = "dataset.toml"
+CSV_NAME = "trials.csv"
+CSV_HEADER = ("trial", "l_mtc", "time", "force")
+
+#: Plausible MTC lengths [m]: 1 mm … 2 m.
+L_MTC_MIN, L_MTC_MAX = 1e-3, 2.0
+#: Plausible forces [N]: above 1e5 N is implausible for any single muscle.
+FORCE_MAX = 1e5
+#: Forces below −max(FORCE_NEG_ABS, FORCE_NEG_REL × peak force of the trial) are implausible
+#: (a transducer offset or noise may dip a little below zero, a sign error does not).
+FORCE_NEG_ABS, FORCE_NEG_REL = 1.0, 0.05
+#: Fewest samples per trial.
+MIN_POINTS = 10
+#: Required units.
+UNITS = {"time": "s", "force": "N", "length": "m"}
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+
+class Units(_Strict):
+    """Units of ``trials.csv``: SI only (s, N, m)."""
+
+    time: str = "s"
+    force: str = "N"
+    length: str = "m"
+
+
+class ProtocolSpec(_Strict):
+    """Nominal stimulation protocol [s]: σ = 1 for t_on ≤ t < t_off; the trials end by t_end."""
+
+    t_on: float = Field(allow_inf_nan=False)
+    t_off: float = Field(allow_inf_nan=False)
+    t_end: float = Field(allow_inf_nan=False)
+
+
+class Switching(_Strict):
+    """Switching times of one trial [s]."""
+
+    t_on: float = Field(allow_inf_nan=False)
+    t_off: float = Field(allow_inf_nan=False)
+
+
+class Truth(_Strict):
+    """What generated a synthetic dataset."""
+
+    combination: str = Field(description="activation/eccentric/series, e.g. hatze/haeufle2014/haeufle2014")
+    parameters: dict[str, float] = Field(description="every parameter value, qualified names")
+    switching: dict[str, Switching] = Field(default_factory=dict,
+                                            description="per-trial switching times")
+    noise_sd: float = Field(ge=0, allow_inf_nan=False, description="Gaussian noise sd [N]")
+    seed: Optional[int] = None
+    musclebench_version: Optional[str] = None
+    sample_rate: Optional[float] = Field(default=None, gt=0, allow_inf_nan=False,
+                                         description="sampling rate [Hz]")
+
+    @field_validator("parameters")
+    @classmethod
+    def _finite(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, x in v.items():
+            if not math.isfinite(x):
+                raise ValueError(f"{k} = {x!r} is not a finite number")
+        return v
+
+
+class DatasetMetadata(_Strict):
+    """The contents of ``dataset.toml``."""
+
+    format: str = FORMAT
+    name: str = Field(min_length=1)
+    description: str
+    synthetic: bool
+    citation: str
+    provenance: str
+    species: str
+    muscle: str
+    units: Units
+    protocol: ProtocolSpec
+    preset: Optional[str] = None
+    fixed_parameters: dict[str, float] = Field(default_factory=dict)
+    notes: dict[str, str] = Field(default_factory=dict,
+                                  description="per-trial remarks (trial id → text)")
+    truth: Optional[Truth] = None
+
+    @field_validator("fixed_parameters")
+    @classmethod
+    def _finite(cls, v: dict[str, float]) -> dict[str, float]:
+        for k, x in v.items():
+            if not math.isfinite(x):
+                raise ValueError(f"{k} = {x!r} is not a finite number")
+        return v
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        """A plain mapping in file order, for :func:`musclebench.data.tomlwriter.dumps`."""
+        d = self.model_dump(exclude_none=True)
+        if not d.get("notes"):
+            d.pop("notes", None)
+        order = ["format", "name", "description", "synthetic", "citation", "provenance",
+                 "species", "muscle", "preset", "units", "protocol", "fixed_parameters",
+                 "notes", "truth"]
+        return {k: d[k] for k in order if k in d}
+
+
+# -- checks ------------------------------------------------------------------------------------
+def _loc(loc: tuple) -> str:
+    return ".".join(str(x) for x in loc)
+
+
+def metadata_problems(raw: Mapping[str, Any], where: str = TOML_NAME
+                      ) -> tuple[Optional[DatasetMetadata], list[str]]:
+    """Validate parsed ``dataset.toml`` content; return the model (or None) and every problem.
+
+    Each problem names the file and the field, e.g.
+    ``dataset.toml field 'units.force': is 'kN', must be 'N'``.
+    """
+    problems: list[str] = []
+    units = raw.get("units")
+    if isinstance(units, Mapping):
+        for f, want in UNITS.items():
+            got = units.get(f, want)
+            if got != want:
+                problems.append(f"{where} field 'units.{f}': is {got!r}, must be {want!r} "
+                                "(trials.csv is in SI units: time s, force N, length m)")
+    fmt = raw.get("format", FORMAT)
+    if fmt != FORMAT:
+        problems.append(f"{where} field 'format': is {fmt!r}, this musclebench reads {FORMAT!r}")
+    meta: Optional[DatasetMetadata] = None
+    try:
+        meta = DatasetMetadata.model_validate(dict(raw))
+    except ValidationError as exc:
+        for err in exc.errors():
+            loc = _loc(err["loc"])
+            if loc.startswith("units.") and err["type"] != "extra_forbidden":
+                continue  # reported above with the expected unit
+            if err["type"] == "missing":
+                problems.append(f"{where}: missing required field '{loc}'")
+            elif err["type"] == "extra_forbidden":
+                problems.append(f"{where}: unknown field '{loc}' (not part of {FORMAT})")
+            else:
+                problems.append(f"{where} field '{loc}': {err['msg']} (got {err.get('input')!r})")
+    problems += _semantic_problems(raw, where)
+    return (meta if not problems else None), problems
+
+
+def _num(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
+    """Checks beyond types, run on whatever parts of the raw metadata are well-formed."""
+    from ..errors import MusclebenchError
+    from ..simulate import Protocol
+
+    problems: list[str] = []
+    p = raw.get("protocol")
+    t_end = None
+    if isinstance(p, Mapping) and all(_num(p.get(k)) for k in ("t_on", "t_off", "t_end")):
+        t_end = float(p["t_end"])
+        try:
+            Protocol(float(p["t_on"]), float(p["t_off"]), t_end)
+        except MusclebenchError as exc:
+            problems.append(f"{where} field 'protocol': {exc}")
+    known = known_parameters()
+    truth = raw.get("truth") if isinstance(raw.get("truth"), Mapping) else {}
+    for field, values in (("fixed_parameters", raw.get("fixed_parameters")),
+                          ("truth.parameters", truth.get("parameters"))):
+        if not isinstance(values, Mapping):
+            continue
+        for name, v in values.items():
+            if name not in known:
+                problems.append(
+                    f"{where} field '{field}': unknown parameter {name!r} (qualified names like "
+                    f"'ce.F_max', 'series.l_SEE0'; known: {', '.join(sorted(known))})"
+                )
+            elif _num(v) and not any(lo <= v <= hi for lo, hi in known[name]):
+                lo, hi = known[name][0]
+                problems.append(f"{where} field '{field}': {name} = {v!r} is outside its bounds "
+                                f"[{lo:g}, {hi:g}]")
+    preset = raw.get("preset")
+    if isinstance(preset, str):
+        from ..registry import get_registry
+
+        presets = get_registry().presets
+        if preset not in presets:
+            problems.append(f"{where} field 'preset': no registered parameter preset "
+                            f"{preset!r} (available: {', '.join(sorted(presets)) or 'none'})")
+    comb = truth.get("combination")
+    if isinstance(comb, str):
+        parts = comb.split("/")
+        if len(parts) != 3:
+            problems.append(f"{where} field 'truth.combination': {comb!r} is not "
+                            "'activation/eccentric/series'")
+        else:
+            from .. import combination
+
+            try:
+                combination(*parts)
+            except MusclebenchError as exc:
+                problems.append(f"{where} field 'truth.combination': {exc}")
+    switching = truth.get("switching")
+    if isinstance(switching, Mapping):
+        for tid, sw in switching.items():
+            if not (isinstance(sw, Mapping) and _num(sw.get("t_on")) and _num(sw.get("t_off"))):
+                continue
+            if not (0 <= sw["t_on"] <= sw["t_off"] and (t_end is None or sw["t_off"] <= t_end)):
+                problems.append(f"{where} field 'truth.switching.{tid}': t_on = {sw['t_on']}, "
+                                f"t_off = {sw['t_off']} is not 0 <= t_on <= t_off <= t_end")
+    return problems
+
+
+_KNOWN: Optional[dict[str, list[tuple[float, float]]]] = None
+
+
+def known_parameters(refresh: bool = False) -> dict[str, list[tuple[float, float]]]:
+    """Qualified names of every parameter of every registered combination → bounds seen."""
+    global _KNOWN
+    if _KNOWN is None or refresh:
+        from .. import combinations
+
+        out: dict[str, list[tuple[float, float]]] = {}
+        for comb in combinations():
+            for name, sp in comb.specs().items():
+                b = (sp.lower, sp.upper)
+                if b not in out.setdefault(name, []):
+                    out[name].append(b)
+        _KNOWN = out
+    return _KNOWN

@@ -92,6 +92,7 @@ class DatasetMetadata(_Strict):
     description: str
     synthetic: bool
     citation: str
+    licence: Optional[str] = None
     provenance: str
     species: str
     muscle: str
@@ -116,7 +117,7 @@ class DatasetMetadata(_Strict):
         d = self.model_dump(exclude_none=True)
         if not d.get("notes"):
             d.pop("notes", None)
-        order = ["format", "name", "description", "synthetic", "citation", "provenance",
+        order = ["format", "name", "description", "synthetic", "citation", "licence", "provenance",
                  "species", "muscle", "preset", "units", "protocol", "fixed_parameters",
                  "notes", "truth"]
         return {k: d[k] for k in order if k in d}

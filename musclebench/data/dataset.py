@@ -263,7 +263,7 @@ def _cross_problems(meta: DatasetMetadata, parsed: Sequence[ParsedTrial],
     t_end = meta.protocol.t_end
     for p in parsed:
         if p.time.size and p.time[-1] > t_end + 1e-12:
-            problems.append(f"{CSV_NAME}: trial {p.id!r} ends at {p.time[-1]!r} s, after "
+            problems.append(f"{CSV_NAME}: trial {p.id!r} ends at {float(p.time[-1])!r} s, after "
                             f"{TOML_NAME} field 'protocol.t_end' = {t_end!r} s")
     for tid in meta.notes:
         if ids and tid not in ids:

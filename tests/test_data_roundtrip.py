@@ -97,3 +97,13 @@ def test_top_level_exports():
 
     assert musclebench.load_dataset is load_dataset
     assert musclebench.Dataset is Dataset and musclebench.Trial is Trial
+
+
+def test_spreadsheet_quirks_are_tolerated(tmp_path):
+    """A byte-order mark and CRLF line ends (spreadsheet exports) still load identically."""
+    ds = write_dataset((_meta(), _trials()), tmp_path / "ds")
+    csv_path = tmp_path / "ds" / "trials.csv"
+    text = csv_path.read_text(encoding="utf-8")
+    csv_path.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode("utf-8"))
+    again = load_dataset(tmp_path / "ds")
+    assert again.trials == ds.trials and again.sha256() != ds.sha256()

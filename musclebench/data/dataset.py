@@ -230,7 +230,7 @@ def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None
     problems: list[str] = []
     meta: Optional[DatasetMetadata] = None
     try:
-        raw = tomllib.loads(toml_bytes.decode("utf-8"))
+        raw = tomllib.loads(toml_bytes.decode("utf-8-sig"))
     except UnicodeDecodeError as exc:
         problems.append(f"{TOML_NAME}: not UTF-8 text ({exc})")
     except tomllib.TOMLDecodeError as exc:
@@ -239,7 +239,7 @@ def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None
         meta, mp = metadata_problems(raw)
         problems += mp
     try:
-        text = csv_bytes.decode("utf-8")
+        text = csv_bytes.decode("utf-8-sig")  # tolerate a byte-order mark (spreadsheet export)
     except UnicodeDecodeError as exc:
         problems.append(f"{CSV_NAME}: not UTF-8 text ({exc})")
         parsed: list[ParsedTrial] = []

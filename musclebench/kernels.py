@@ -34,6 +34,7 @@ OK = 0
 ILL_POSED = 1
 NO_EQUILIBRIUM = 2
 STEP_FAILURE = 3
+STEP_BUDGET = 4
 
 # Core parameter layout (field order of musclebench.model.elements.CEParameters).
 _FMAX, _LOPT, _DWD, _NUD, _DWA, _NUA, _A0, _B0, _LP0, _NUP, _FP = range(11)
@@ -151,7 +152,8 @@ def _hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R):
     Returns (v, ok)."""
     if dmax == 0.0:
         denom = (fsee - fpee) / fmax + A
-        if denom <= 0.0:
+        # concentric (A > 0) needs denom > 0; eccentric (A = -F_e q F_isom) needs denom < 0
+        if sign * denom >= 0.0:
             return 0.0, False
         return lopt * B * (1.0 - (qf + A) / denom), True
     fp = fpee / fmax
@@ -282,7 +284,7 @@ def _initial_length(ak, lmtc, c, a, s):
 
 @njit(cache=True)
 def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
-                    rtol, atol_l, atol_x, out):
+                    rtol, atol_l, atol_x, max_steps, out):
     """Integrate one ICE and fill ``out`` (len(ROWS) × len(times)).
 
     Returns (status, t_fail, l_fail, q_fail, n_steps).
@@ -388,6 +390,8 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
                 h *= max(0.2, 0.9 * err ** -0.2)
             if h < 1e-14:
                 return STEP_FAILURE, t, l, _activity(ak, x, l, c, a), n_steps
+            if n_steps >= max_steps:
+                return STEP_BUDGET, t, l, _activity(ak, x, l, c, a), n_steps
     while j < n:  # samples beyond t_end cannot happen (checked by the caller)
         ls[j] = l
         xs[j] = x

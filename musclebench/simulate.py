@@ -26,6 +26,9 @@ from .model.equilibrium import NoEquilibrium, solve_velocity
 RTOL = 2e-8
 ATOL_L = 1e-10
 ATOL_X = 1e-9
+#: Step budget of one ICE. Smooth damped ICEs need 100-300 steps; the undamped models become
+#: stiff near the eccentric asymptote (MODEL.md §5) and may need far more.
+MAX_STEPS = 200_000
 
 COLUMNS = kernels.ROWS
 
@@ -124,6 +127,7 @@ def simulate_ice(
     dt: float = 1e-3,
     rtol: float = RTOL,
     backend: str = "auto",
+    max_steps: int = MAX_STEPS,
 ) -> ICEResult:
     """Simulate one isometric contraction experiment.
 
@@ -141,6 +145,8 @@ def simulate_ice(
         Relative tolerance of the integrator.
     backend
         ``"auto"`` (compiled when available), ``"compiled"`` or ``"python"``.
+    max_steps
+        Step budget of the compiled integrator; exceeding it raises :class:`SimulationError`.
 
     Raises
     ------
@@ -163,7 +169,7 @@ def simulate_ice(
     if backend == "compiled":
         if not combination.compiled:
             raise SimulationError(f"{combination.name} has no compiled kernel")
-        return _simulate_compiled(combination, params, float(l_mtc), protocol, t, rtol)
+        return _simulate_compiled(combination, params, float(l_mtc), protocol, t, rtol, max_steps)
     if backend == "python":
         return _simulate_python(combination, params, float(l_mtc), protocol, t, rtol)
     raise ValueError(f"unknown backend {backend!r}")
@@ -184,17 +190,24 @@ def _ill_posed(comb: Combination, t: float, l: float, q: float, params: ModelPar
     )
 
 
-def _simulate_compiled(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
+def _simulate_compiled(comb, params, l_mtc, protocol, t, rtol, max_steps) -> ICEResult:
     c, a, e, s = kernel_arrays(params)
     out = np.empty((len(COLUMNS), t.size))
     status, tf, lf, qf, nsteps = kernels.simulate_kernel(
         comb.activation.kernel, comb.eccentric.kernel, comb.series.kernel, c, a, e, s,
-        l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, t, rtol, ATOL_L, ATOL_X, out,
+        l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, t, rtol, ATOL_L, ATOL_X,
+        max_steps, out,
     )
     if status == kernels.ILL_POSED:
         raise _ill_posed(comb, tf, lf, qf, params, l_mtc)
     if status == kernels.NO_EQUILIBRIUM:
         raise SimulationError(f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m")
+    if status == kernels.STEP_BUDGET:
+        raise SimulationError(
+            f"{comb.name}: more than {max_steps} integrator steps by t = {tf:.6g} s "
+            f"(l_CE = {lf:.6g} m, q = {qf:.4g}): the ICE is stiff here (undamped series "
+            "element close to the eccentric asymptote)"
+        )
     if status != kernels.OK:
         raise SimulationError(
             f"{comb.name}: integrator step size underflow at t = {tf:.6g} s (l_CE = {lf:.6g} m)"

@@ -107,3 +107,17 @@ def test_spreadsheet_quirks_are_tolerated(tmp_path):
     csv_path.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode("utf-8"))
     again = load_dataset(tmp_path / "ds")
     assert again.trials == ds.trials and again.sha256() != ds.sha256()
+
+
+def test_subset_restricts_per_trial_metadata(tmp_path):
+    ds = write_dataset((_meta(), _trials()), tmp_path / "ds")
+    sub = ds.subset(["a"])
+    assert sub.metadata.notes == {}
+    again = write_dataset(sub, tmp_path / "sub")  # would fail if notes named a missing trial
+    assert again.trial_ids == ("a",)
+
+
+def test_duplicate_trial_ids_are_refused(tmp_path):
+    a = _trials()[0]
+    with pytest.raises(DatasetError, match="used by more than one trial"):
+        write_dataset((_meta(notes={}), [a, a]), tmp_path / "dup")

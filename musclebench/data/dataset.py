@@ -169,8 +169,18 @@ class Dataset:
                            self.path)
 
     def subset(self, trial_ids: Sequence[str]) -> "Dataset":
-        """A dataset (in memory) with only the given trials, in the given order."""
-        return Dataset(None, self.metadata, tuple(self.trial(i) for i in trial_ids))
+        """A dataset (in memory) with only the given trials, in the given order.
+
+        Per-trial metadata (``notes``, ``truth.switching``) is restricted to those trials.
+        """
+        trials = tuple(self.trial(i) for i in trial_ids)
+        keep = set(trial_ids)
+        update: dict[str, Any] = {"notes": {k: v for k, v in self.metadata.notes.items()
+                                            if k in keep}}
+        if self.metadata.truth is not None:
+            sw = {k: v for k, v in self.metadata.truth.switching.items() if k in keep}
+            update["truth"] = self.metadata.truth.model_copy(update={"switching": sw})
+        return Dataset(None, self.metadata.model_copy(update=update), trials)
 
     def __iter__(self) -> Iterator[Trial]:
         return iter(self.trials)

@@ -74,6 +74,8 @@ class Truth(_Strict):
     musclebench_version: Optional[str] = None
     sample_rate: Optional[float] = Field(default=None, gt=0, allow_inf_nan=False,
                                          description="sampling rate [Hz]")
+    rtol: Optional[float] = Field(default=None, gt=0, allow_inf_nan=False,
+                                  description="relative tolerance of the simulator")
 
     @field_validator("parameters")
     @classmethod

@@ -25,6 +25,9 @@ from .schema import DatasetMetadata
 
 PIGLET_SEED = 2016
 PIGLET_COMBINATION = "hatze/haeufle2014/haeufle2014"
+#: Integrator tolerance used for generation, pinned so that a change of the simulator's default
+#: does not silently change generated data.
+GENERATION_RTOL = 2e-8
 
 
 def synthetic_dataset(
@@ -40,6 +43,7 @@ def synthetic_dataset(
     on_delay: tuple[float, float] = (0.003, 0.008),
     off_delay: tuple[float, float] = (0.002, 0.010),
     seed: int = PIGLET_SEED,
+    rtol: float = GENERATION_RTOL,
 ) -> Dataset:
     """Simulate ICEs with known parameters and per-trial switching delays, add noise.
 
@@ -65,6 +69,8 @@ def synthetic_dataset(
         Ranges of the uniform switching delays [s].
     seed
         Seed of ``numpy.random.default_rng``.
+    rtol
+        Relative tolerance of :func:`musclebench.simulate.simulate_ice`.
 
     Returns
     -------
@@ -89,7 +95,8 @@ def synthetic_dataset(
         t_on = round(nominal.t_on + float(d_on[k]), 6)
         t_off = round(nominal.t_off + float(d_off[k]), 6)
         res = simulate_ice(comb, params, float(lengths[tid]),
-                           Protocol(t_on=t_on, t_off=t_off, t_end=nominal.t_end), times=times)
+                           Protocol(t_on=t_on, t_off=t_off, t_end=nominal.t_end), times=times,
+                           rtol=rtol)
         force = np.round(res.F_MTC + rng.normal(0.0, noise_sd, size=times.size), 9)
         trials.append(Trial(tid, float(lengths[tid]), times, force))
         switching[tid] = {"t_on": t_on, "t_off": t_off}
@@ -104,6 +111,7 @@ def synthetic_dataset(
             "seed": int(seed),
             "musclebench_version": __version__,
             "sample_rate": float(round(1.0 / dt, 9)),
+            "rtol": float(rtol),
             "parameters": params.flat(),
             "switching": switching,
         },

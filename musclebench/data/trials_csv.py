@@ -200,7 +200,11 @@ def _check_trial(tid: str, r: _Rows, col: _Collector, where: str) -> bool:
 def render_trials(trials: Iterable[ParsedTrial]) -> str:
     """The text of ``trials.csv`` for the given trials (floats as ``repr``; ``\\n`` line ends)."""
     out = [",".join(CSV_HEADER)]
+    seen: set[str] = set()
     for tr in trials:
+        if tr.id in seen:
+            raise ValueError(f"trial id {tr.id!r} is used by more than one trial")
+        seen.add(tr.id)
         if any(c in tr.id for c in ',"\n\r') or tr.id != tr.id.strip() or not tr.id:
             raise ValueError(f"trial id {tr.id!r} must be non-empty, without commas, quotes, "
                              "line breaks or surrounding spaces")

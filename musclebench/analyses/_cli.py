@@ -1,0 +1,149 @@
+"""Command-line plumbing shared by the analysis commands (model options, output directory)."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any, Iterable, Optional, Sequence
+
+from ..errors import MusclebenchError
+from . import DEFAULT_COMBINATION, dataset_setup, load_fit_values, parse_lengths, \
+    resolve_parameters
+
+
+def add_model_options(parser, lengths: bool = True, dataset: bool = True, fit: bool = True,
+                      multi: bool = True) -> None:
+    what = "NAMES" if multi else "NAME"
+    h = " (comma-separated list)" if multi else ""
+    parser.add_argument("--activation", metavar=what, default=None,
+                        help=f"activation model{h} (default {DEFAULT_COMBINATION[0]})")
+    parser.add_argument("--eccentric", metavar=what, default=None,
+                        help=f"eccentric branch{h} (default {DEFAULT_COMBINATION[1]})")
+    parser.add_argument("--series", metavar=what, default=None,
+                        help=f"series element{h} (default {DEFAULT_COMBINATION[2]})")
+    parser.add_argument("--preset", default=None,
+                        help="parameter preset (default: the dataset's, else piglet)")
+    parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=None,
+                        help="override a parameter, e.g. --set activation.m=12 (repeatable)")
+    if dataset:
+        parser.add_argument("--dataset", metavar="PATH", default=None,
+                            help="take MTC lengths, protocol, preset and fixed parameters "
+                                 "from a dataset")
+    if lengths:
+        parser.add_argument("--l-mtc", metavar="METRES", action="append", default=None,
+                            help="MTC lengths [m], comma-separated (default: the eight piglet "
+                                 "lengths 0.0523..0.0677)")
+        parser.add_argument("--t-on", type=float, default=None, help="t_on [s] (default 0.1)")
+        parser.add_argument("--t-off", type=float, default=None, help="t_off [s] (default 1.1)")
+        parser.add_argument("--t-end", type=float, default=None, help="t_end [s] (default 1.5)")
+    if fit:
+        parser.add_argument("--fit-result", metavar="FILE", default=None,
+                            help="JSON with fitted values (musclebench compare --output, or a "
+                                 "FitResult with 'values')")
+
+
+def add_output_options(parser) -> None:
+    from ..cli._common import add_format
+
+    add_format(parser)
+    parser.add_argument("--output", metavar="DIR", default=None,
+                        help="also write JSON, CSV and figures (PNG) into DIR (atomically)")
+
+
+def _names(text: Optional[str], default: str) -> list[str]:
+    if not text:
+        return [default]
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def combinations_from(args) -> list:
+    from ..model.combination import combination
+
+    out = []
+    fit_comb = getattr(args, "_fit_combination", None)
+    defaults = list(DEFAULT_COMBINATION)
+    if fit_comb and not any(getattr(args, r, None) for r in ("activation", "eccentric",
+                                                               "series")):
+        defaults = fit_comb.split("/")
+    for a in _names(args.activation, defaults[0]):
+        for e in _names(args.eccentric, defaults[1]):
+            for s in _names(args.series, defaults[2]):
+                out.append(combination(a, e, s))
+    return out
+
+
+def setup(args) -> dict[str, Any]:
+    """Lengths, trial ids, protocol, preset, fixed and override values from the arguments."""
+    from ..cli._common import parse_assignments
+    from ..simulate import Protocol
+
+    info: dict[str, Any] = {"dataset": None, "fit": None}
+    if getattr(args, "dataset", None):
+        from ..data.dataset import load_dataset
+
+        ds = load_dataset(args.dataset)
+        info.update(dataset_setup(ds))
+        info["dataset"] = ds
+    else:
+        info.update(lengths=None, trial_ids=None, protocol=Protocol(), preset=None, fixed={})
+    lengths = parse_lengths(getattr(args, "l_mtc", None))
+    if lengths:
+        info["lengths"], info["trial_ids"] = lengths, None
+    if info["lengths"] is None:
+        from . import PIGLET_LENGTHS
+
+        info["lengths"] = list(PIGLET_LENGTHS)
+    prot = info["protocol"]
+    if any(getattr(args, k, None) is not None for k in ("t_on", "t_off", "t_end")):
+        prot = Protocol(args.t_on if getattr(args, "t_on", None) is not None else prot.t_on,
+                        args.t_off if getattr(args, "t_off", None) is not None else prot.t_off,
+                        args.t_end if getattr(args, "t_end", None) is not None else prot.t_end)
+    info["protocol"] = prot
+    if args.preset:
+        info["preset"] = args.preset
+    if not info["preset"]:
+        info["preset"] = "piglet"
+    values: dict[str, float] = {}
+    if getattr(args, "fit_result", None):
+        fv = load_fit_values(args.fit_result)
+        info["fit"] = fv
+        values.update(fv.parameters())
+        args._fit_combination = fv.combination
+    values.update(parse_assignments(getattr(args, "set", None)))
+    info["values"] = values
+    return info
+
+
+def parameters_for(comb, info):
+    return resolve_parameters(comb, info["preset"], info["values"], info["fixed"])
+
+
+def write_outputs(outdir: Optional[str], stem: str, payload: dict, rows: Sequence[dict],
+                  figures: dict[str, Any], settings: dict) -> list[str]:
+    """JSON (with provenance), CSV of ``rows`` and PNG figures into ``outdir``, atomically."""
+    if not outdir:
+        return []
+    from ..cli._common import format_csv
+    from ..report.files import atomic_write, provenance, write_json
+
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise MusclebenchError(f"--output {out}: exists and is not a directory")
+    written = []
+    doc = dict(payload)
+    doc["provenance"] = provenance(settings)
+    write_json(out / f"{stem}.json", doc)
+    written.append(str(out / f"{stem}.json"))
+    if rows:
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        atomic_write(out / f"{stem}.csv", format_csv(rows, cols))
+        written.append(str(out / f"{stem}.csv"))
+    for name, fig in figures.items():
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        atomic_write(out / f"{name}.png", buf.getvalue())
+        written.append(str(out / f"{name}.png"))
+    return written
+
+
+def settings_of(args, skip: Iterable[str] = ("func",)) -> dict:
+    return {k: v for k, v in vars(args).items() if k not in skip and not k.startswith("_")}

@@ -1,0 +1,57 @@
+"""CE velocity report: reproduces MODEL.md §8 at its printed precision."""
+import json
+
+import pytest
+
+from musclebench import combination
+from musclebench.analyses import PIGLET_LENGTHS
+from musclebench.analyses.velocities import velocities
+from musclebench.cli import main
+
+REFERENCE = {
+    "hatze": [(13.6, 7.4), (23.2, 9.8), (32.9, 12.6), (40.3, 15.4), (29.0, 20.0), (21.2, 21.0),
+              (13.8, 11.9), (10.0, 9.9)],
+    "zajac": [(23.5, 7.1), (35.0, 9.6), (42.7, 12.9), (45.8, 16.7), (21.8, 25.3), (14.6, 27.7),
+              (8.4, 15.5), (5.7, 13.4)],
+}
+
+
+@pytest.mark.parametrize("activation", ["hatze", "zajac"])
+def test_reproduces_model_md(activation):
+    comb = combination(activation, "haeufle2014", "haeufle2014")
+    res = velocities(comb, comb.parameters("piglet"), PIGLET_LENGTHS)
+    assert res.v_max == pytest.approx(0.15)
+    for row, (short, long_) in zip(res.trials, REFERENCE[activation]):
+        assert abs(row["shortening_pct"] - short) <= 0.05 + 1e-9, row
+        assert abs(row["lengthening_pct"] - long_) <= 0.05 + 1e-9, row
+        assert row["t_on"] <= row["t_shortening"] < row["t_off"] <= row["t_lengthening"]
+    lo, hi = res.ranges()["shortening_pct"]
+    assert lo == pytest.approx(min(s for s, _ in REFERENCE[activation]), abs=0.05)
+
+
+def test_failed_trial_reported_not_raised():
+    # undamped series element far beyond the piglet range: the simulation fails
+    comb = combination("hatze", "haeufle2014", "undamped")
+    res = velocities(comb, comb.parameters("piglet"), [0.0523, 0.075])
+    assert res.trials[0]["error"] is None
+    assert res.trials[1]["error"] and res.trials[1]["shortening_pct"] is None
+    assert res.ranges()["shortening_pct"][0] == res.trials[0]["shortening_pct"]
+
+
+def test_cli_fit_result(tmp_path, capsys):
+    fit = tmp_path / "fit.json"
+    fit.write_text(json.dumps({"combination": "hatze/haeufle2014/haeufle2014",
+                               "values": {"ce.A_rel0": 0.2, "ce.B_rel0": 2.0}}))
+    rc = main(["velocities", "--fit-result", str(fit), "--format", "json",
+               "--output", str(tmp_path / "v")])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)["results"][0]
+    assert doc["v_max"] == pytest.approx(0.15)  # l_opt B/A unchanged by a 2x/2x fit
+    assert doc["values"]["ce.A_rel0"] == 0.2
+    assert (tmp_path / "v" / "velocities.png").exists()
+
+
+def test_cli_table(capsys):
+    assert main(["velocities", "--activation", "zajac", "--l-mtc", "0.0578"]) == 0
+    out = capsys.readouterr().out
+    assert "45.7" in out and "v_max = 0.15 m/s" in out

@@ -1,12 +1,13 @@
 """Write → load → compare must be exact, including awkward strings and floats."""
 from __future__ import annotations
 
-import tomllib
+
 
 import numpy as np
 import pytest
 
 from musclebench.data import Dataset, Trial, load_dataset, write_dataset
+from musclebench.data.dataset import tomllib
 from musclebench.data.tomlwriter import dumps
 from musclebench.errors import DatasetError
 

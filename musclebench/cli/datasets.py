@@ -14,7 +14,6 @@ Examples
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from ._common import add_format, emit, emit_rows
@@ -71,6 +70,8 @@ def _check(args: argparse.Namespace) -> int:
 
     ds = load_dataset(args.path)  # DatasetError lists every problem; main() exits 2
     emit(summary_line(ds) + "\n")
+    for tid, note in ds.metadata.notes.items():
+        emit(f"  note {tid}: {note}\n")
     return 0
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional, Sequence, Union
@@ -23,6 +22,11 @@ from ..errors import DatasetError
 from .schema import CSV_NAME, TOML_NAME, DatasetMetadata, Truth, metadata_problems
 from .tomlwriter import dumps as toml_dumps
 from .trials_csv import ParsedTrial, parse_trials, render_trials
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser as the third-party package ``tomli``
+    import tomli as tomllib  # type: ignore[no-redef]
 
 PathLike = Union[str, os.PathLike]
 

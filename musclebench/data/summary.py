@@ -6,14 +6,15 @@ from typing import Any
 from .dataset import Dataset, Trial
 
 #: Columns of :func:`trial_rows`, with units.
-COLUMNS = ("trial", "l_mtc_mm", "points", "t_first_s", "t_last_s", "peak_force_N")
+COLUMNS = ("trial", "l_mtc_m", "l_mtc_mm", "points", "t_first_s", "t_last_s", "peak_force_N")
 
 
 def trial_row(trial: Trial) -> dict[str, Any]:
-    """``{"trial", "l_mtc_mm", "points", "t_first_s", "t_last_s", "peak_force_N"}``."""
+    """``{"trial", "l_mtc_m", "l_mtc_mm", "points", "t_first_s", "t_last_s", "peak_force_N"}``."""
     t0, t1 = trial.t_range
     return {
         "trial": trial.id,
+        "l_mtc_m": trial.l_mtc,
         "l_mtc_mm": round(trial.l_mtc * 1000.0, 9),
         "points": trial.n_points,
         "t_first_s": t0,
@@ -50,6 +51,6 @@ def summary_line(dataset: Dataset) -> str:
     p = dataset.protocol
     kind = "synthetic" if dataset.synthetic else "measured"
     return (f"OK {dataset.name} ({kind}): {len(ls)} trials, {dataset.n_points} points, "
-            f"l_MTC {min(ls):.4g}..{max(ls):.4g} mm, protocol on {p.t_on:g} s / off "
+            f"l_MTC {min(ls):.5g}..{max(ls):.5g} mm, protocol on {p.t_on:g} s / off "
             f"{p.t_off:g} s / end {p.t_end:g} s, preset {dataset.preset or '-'}, "
             f"{len(dataset.fixed_parameters)} fixed parameters, sha256 {dataset.sha256()[:12]}")

@@ -1,8 +1,6 @@
 """Write → load → compare must be exact, including awkward strings and floats."""
 from __future__ import annotations
 
-
-
 import numpy as np
 import pytest
 

@@ -207,6 +207,8 @@ def import_guenther2007(src: PathLike, dest: PathLike) -> ImportReport:
     }
     ds = write_dataset((meta, trials), dest)
     actions.append(f"wrote {len(trials)} trials, {ds.n_points} points to {dest}")
+    actions.append("note: no licence covers these digitised curves; do not commit or "
+                   "redistribute DEST (see its dataset.toml 'licence')")
     return ImportReport(ds, actions, counts)
 
 

@@ -36,8 +36,10 @@ class Forces:
 
 def _closed_hyperbola(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R) -> Optional[float]:
     if dmax == 0.0:
+        # F_CE(v) = F_SEE - F_PEE: concentric needs F_t + A > 0, eccentric (A = -F_e q F_isom)
+        # needs F_t + A < 0; beyond the eccentric asymptote no finite v exists.
         denom = (fsee - fpee) / fmax + A
-        return None if denom <= 0.0 else lopt * B * (1.0 - (qf + A) / denom)
+        return None if sign * denom >= 0.0 else lopt * B * (1.0 - (qf + A) / denom)
     fp = fpee / fmax
     d0 = lopt * B * dmax * (R + (1.0 - R) * (qf + fp))
     c2 = dmax * (R - (A - fp) * (1.0 - R))

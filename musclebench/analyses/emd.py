@@ -228,8 +228,9 @@ def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0
     t = np.asarray(time, float)
     f = np.asarray(force, float)
     out: dict[str, ChangePoint] = {}
-    # --- onset
-    pre = (t < t_on_nom) & (t >= t_on_nom - s.pre)
+    # --- onset (sparse, e.g. digitised, curves: the window reaches back >= 5 samples)
+    start_on = _window_start(t, t_on_nom, s.pre, 0.0)
+    pre = (t < t_on_nom) & (t >= start_on)
     stim = (t >= t_on_nom) & (t < t_off_nom)
     if pre.sum() < 3 or not stim.any():
         out["on"] = ChangePoint(None, reason="no pre-stimulus baseline (recording starts "
@@ -243,11 +244,12 @@ def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0
             out["on"] = ChangePoint(None, reason="no rise above the noise")
         else:
             end = float(t[above[0]])
-            out["on"] = change_point(t, f, (t_on_nom - s.pre, end),
+            out["on"] = change_point(t, f, (start_on, end),
                                      (t_on_nom - s.search_before, end), sigma, +1, s.grid,
                                      s.bootstrap, seed)
     # --- fall
-    before = (t >= t_off_nom - s.pre_off) & (t < t_off_nom)
+    start_off = _window_start(t, t_off_nom, s.pre_off, 0.5 * (t_on_nom + t_off_nom))
+    before = (t >= start_off) & (t < t_off_nom)
     after = t >= t_off_nom
     if before.sum() < 3 or after.sum() < 3:
         out["off"] = ChangePoint(None, reason="no samples around switch-off")
@@ -260,10 +262,20 @@ def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0
             out["off"] = ChangePoint(None, reason="no fall above the noise")
         else:
             end = float(t[below[0]])
-            out["off"] = change_point(t, f, (t_off_nom - s.pre_off, end),
+            out["off"] = change_point(t, f, (start_off, end),
                                       (t_off_nom - s.search_before_off, end), sigma, -1, s.grid,
                                       s.bootstrap, seed + 1)
     return out
+
+
+def _window_start(t: np.ndarray, nominal: float, pre: float, earliest: float) -> float:
+    """``nominal − pre``, moved back so that the window holds >= 5 samples before
+    ``nominal`` (never before ``earliest``)."""
+    start = nominal - pre
+    before = t[(t < nominal) & (t >= earliest)]
+    if before.size >= 5 and np.sum(before >= start) < 5:
+        start = float(before[-5])
+    return start
 
 
 def detection_delay(comb, params, l_mtc: float, time: np.ndarray, protocol: Protocol,

@@ -187,7 +187,9 @@ def build_registry(
     for hook_name, adder in (("register_submodels", reg._add_submodel),
                              ("register_presets", reg._add_preset)):
         caller = getattr(pm.hook, hook_name)
-        for impl in reversed(caller.get_hookimpls()):  # registration order
+        # get_hookimpls() lists plain implementations in registration order (pluggy *calls*
+        # them LIFO); keep that order so the first registered (built-in) name wins.
+        for impl in caller.get_hookimpls():
             provider = providers.get(id(impl.plugin), Provider(impl.plugin_name, "?", "?"))
             collected: list[object] = []
             try:

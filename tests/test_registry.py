@@ -1,0 +1,215 @@
+"""Plugin discovery: built-ins through the entry points, broken plugins isolated and reported."""
+from __future__ import annotations
+
+import importlib.metadata as md
+import types
+
+import pytest
+
+import musclebench as mb
+from musclebench import ActivationModel, ParameterSet, hookimpl, param
+from musclebench.model.combination import combinations
+from musclebench.presets import Preset
+from musclebench.registry import ENTRY_POINT_GROUP, build_registry
+
+BUILTIN = {
+    "activation": ["hatze", "zajac"],
+    "eccentric": ["exponential", "haeufle2014"],
+    "series": ["constant-damping", "haeufle2014", "undamped"],
+}
+
+
+def plugin_module(name: str, **hooks) -> types.ModuleType:
+    """A throw-away plugin module with the given hook implementations."""
+    mod = types.ModuleType(name)
+    for hook, fn in hooks.items():
+        setattr(mod, hook, hookimpl(fn))
+    return mod
+
+
+class _GoodParams(ParameterSet):
+    q0: float = param(1e-3, 1e-6, 0.2, "1", "resting activity")
+
+
+class GoodActivation(ActivationModel):
+    name = "test-good"
+    Parameters = _GoodParams
+
+    def initial_state(self, p):
+        return [p.q0]
+
+    def derivative(self, state, sigma, l_ce, ce, p):
+        return [0.0]
+
+    def activity(self, state, l_ce, ce, p):
+        return state[0]
+
+
+def _problems_of(reg, plugin):
+    return [p.message for p in reg.problems if p.plugin == plugin]
+
+
+def test_builtins_found_through_entry_points(registry):
+    assert {r: list(d) for r, d in registry.submodels.items()} == BUILTIN
+    assert registry.problems == []
+    names = {ep.name for ep in md.entry_points(group=ENTRY_POINT_GROUP)}
+    assert {"hatze", "zajac", "undamped", "presets"} <= names
+    for key, prov in registry.providers.items():
+        assert prov.package == "musclebench" and prov.version == mb.__version__, key
+
+
+def test_twelve_builtin_combinations(registry):
+    names = sorted(c.name for c in combinations(registry))
+    assert len(names) == 12 == len(set(names))
+    assert "hatze/haeufle2014/haeufle2014" in names and "zajac/exponential/undamped" in names
+    assert all(c.compiled for c in combinations(registry))
+
+
+def test_presets_present(registry):
+    assert {"piglet", "elbow", "cat-soleus"} <= set(registry.presets)
+    comb = mb.combination("hatze", "haeufle2014", "haeufle2014")
+    pig = comb.parameters("piglet").flat()
+    assert pig["ce.F_max"] == 30.0 and pig["series.l_SEE0"] == 0.045
+    assert pig["activation.m"] == 11.3 and pig["activation.q0"] == 0.005
+    elbow = comb.parameters("elbow").flat()
+    assert elbow["ce.F_max"] == 1420.0 and elbow["ce.l_opt"] == 0.092
+    assert elbow["series.dF_SEE0"] == 568.0 and elbow["eccentric.F_e"] == 1.5
+    cat = comb.parameters("cat-soleus").flat()
+    assert cat["activation.m"] == 22.54 and cat["activation.q0"] == 1e-4
+    assert cat["ce.A_rel0"] == 0.07 and cat["ce.B_rel0"] == 0.2
+    zajac = mb.combination("zajac", "haeufle2014", "undamped").parameters("piglet").flat()
+    assert zajac["activation.q0"] == 1e-4 and zajac["activation.tau"] == 0.025
+
+
+def test_unknown_names_list_choices(registry):
+    with pytest.raises(mb.PluginError, match="available: hatze, zajac"):
+        registry.get("activation", "nope")
+    with pytest.raises(mb.PluginError, match="piglet"):
+        registry.preset("nope")
+
+
+def test_plugin_failing_to_import_is_reported(monkeypatch):
+    real = md.entry_points
+
+    def fake(**kw):
+        eps = list(real(**kw))
+        if kw.get("group") == ENTRY_POINT_GROUP:
+            eps.append(md.EntryPoint("broken-import", "no_such_module_xyz.plugin",
+                                     ENTRY_POINT_GROUP))
+        return eps
+
+    monkeypatch.setattr(md, "entry_points", fake)
+    reg = build_registry()
+    msgs = _problems_of(reg, "broken-import")
+    assert len(msgs) == 1 and "failed to import" in msgs[0] and "no_such_module_xyz" in msgs[0]
+    assert {r: list(d) for r, d in reg.submodels.items()} == BUILTIN
+
+
+def test_broken_plugins_are_skipped_and_named():
+    def raising(register):
+        raise RuntimeError("boom")
+
+    def invalid(register):
+        register("not a sub-model")
+
+    def duplicate(register):
+        dup = GoodActivation()
+        dup.name = "hatze"
+        register(dup)
+
+    class NoBounds(ParameterSet):
+        x: float = 1.0
+
+    class Unbounded(GoodActivation):
+        name = "test-unbounded"
+        Parameters = NoBounds
+
+    def unbounded(register):
+        register(Unbounded())
+
+    def bad_preset(register):
+        register({"name": "x"})
+
+    def good(register):
+        register(GoodActivation())
+
+    plugins = [
+        plugin_module("mb_test_raises", register_submodels=raising),
+        plugin_module("mb_test_invalid", register_submodels=invalid),
+        plugin_module("mb_test_duplicate", register_submodels=duplicate),
+        plugin_module("mb_test_unbounded", register_submodels=unbounded),
+        plugin_module("mb_test_bad_preset", register_presets=bad_preset),
+        plugin_module("mb_test_good", register_submodels=good),
+    ]
+    reg = build_registry(extra_plugins=plugins)
+    assert "RuntimeError: boom" in " ".join(_problems_of(reg, "mb_test_raises"))
+    assert "not a sub-model" in " ".join(_problems_of(reg, "mb_test_invalid")) or \
+        "not an activation" in " ".join(_problems_of(reg, "mb_test_invalid"))
+    dup = " ".join(_problems_of(reg, "mb_test_duplicate"))
+    assert "'hatze'" in dup and "already registered" in dup
+    unb = " ".join(_problems_of(reg, "mb_test_unbounded"))
+    assert "test-unbounded" in unb and "param()" in unb
+    assert "not a Preset" in " ".join(_problems_of(reg, "mb_test_bad_preset"))
+    assert _problems_of(reg, "mb_test_good") == []
+    # the rest still load: the built-ins, the good plugin, the original hatze
+    assert set(reg.submodels["activation"]) == {"hatze", "zajac", "test-good"}
+    assert type(reg.submodels["activation"]["hatze"]).__name__ == "Hatze"
+    assert reg.providers[("activation", "test-good")].plugin == "mb_test_good"
+    assert len(list(combinations(reg))) == 18
+    assert {"piglet", "elbow", "cat-soleus"} <= set(reg.presets)
+
+
+def test_bad_declarations_are_reported():
+    class P(ParameterSet):
+        a: float = param(1.0, 0.0, 2.0, "1", "a")
+
+    class WrongFit(GoodActivation):
+        name = "wrong-fit"
+        Parameters = P
+        fitted_by_default = ("nope",)
+
+    class WrongExclusive(GoodActivation):
+        name = "wrong-exclusive"
+        Parameters = P
+        exclusive = (("a", "nope"),)
+
+    class BadName(GoodActivation):
+        name = "has space"
+
+    class NotSubclass:
+        role = "activation"
+        name = "impostor"
+
+    def reg_all(register):
+        for cls in (WrongFit, WrongExclusive, BadName, NotSubclass):
+            register(cls())
+
+    reg = build_registry(extra_plugins=[plugin_module("mb_test_decl", register_submodels=reg_all)],
+                         entry_points=False)
+    msgs = " | ".join(_problems_of(reg, "mb_test_decl"))
+    assert "fitted_by_default names unknown parameter 'nope'" in msgs
+    assert "exclusive names unknown parameter 'nope'" in msgs
+    assert "invalid name 'has space'" in msgs
+    assert "does not subclass ActivationModel" in msgs
+    assert reg.submodels["activation"] == {}
+
+
+def test_param_rejects_missing_or_bad_bounds():
+    with pytest.raises(ValueError, match="bounds"):
+        param(1.0, 2.0, 0.0, "1", "reversed")
+    with pytest.raises(ValueError, match="bounds"):
+        param(1.0, 0.0, float("inf"), "1", "infinite")
+    with pytest.raises(ValueError, match="outside"):
+        param(5.0, 0.0, 1.0, "1", "default outside")
+
+
+def test_preset_from_plugin():
+    def presets(register):
+        register(Preset("mb-test", "test preset", {"ce": {"F_max": 99.0},
+                                                    "activation:hatze": {"m": 20.0}}))
+
+    reg = build_registry(extra_plugins=[plugin_module("mb_test_presets", register_presets=presets)])
+    comb = mb.combination("hatze", "haeufle2014", "haeufle2014", registry=reg)
+    flat = comb.parameters(reg.preset("mb-test")).flat()
+    assert flat["ce.F_max"] == 99.0 and flat["activation.m"] == 20.0
+    assert flat["ce.l_opt"] == 0.015  # default kept

@@ -218,21 +218,21 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s):
             else:
                 v = -ve * math.log((Fe - ft) / (Fe - 1.0))
         else:
-            # g(v) = fsee + fsde(v) - fce(v) - fpee is strictly decreasing; g(0) > 0.
+            # g(v) = fsee + fsde(v) - fce(v) - fpee is strictly decreasing, g(0) > 0: safeguarded
+            # Newton from the hyperbolic branch with the same S_e and F_e (usually 2-4 steps).
+            Ae = -Fe * qf
+            Be = qf * (1.0 - Fe) / (qf + A) * B / Se
+            v, ok_guess = _hyperbola_root(Ae, Be, 1.0, qf, fsee, fpee, fmax, lopt, dmax, R)
+            if not ok_guess or not v > 0.0:
+                v = ve
             lo = 0.0
-            hi = ve
+            hi = math.inf
             for _ in range(200):
-                f_hi, _d = _exp_force(hi, qf, Fe, ve, fmax)
-                g_hi = fsee - dmax * ((1.0 - R) * (f_hi + fpee) / fmax + R) * hi - f_hi - fpee
-                if g_hi < 0.0:
-                    break
-                lo = hi
-                hi *= 2.0
-            v = 0.5 * (lo + hi)
-            for _ in range(100):
                 f, df = _exp_force(v, qf, Fe, ve, fmax)
                 damp = dmax * ((1.0 - R) * (f + fpee) / fmax + R)
                 g = fsee - damp * v - f - fpee
+                if abs(g) <= 1e-13 * (fsee + fpee + fmax):
+                    break
                 if g > 0.0:
                     lo = v
                 else:
@@ -240,8 +240,8 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s):
                 dg = -damp - dmax * (1.0 - R) / fmax * df * v - df
                 vn = v - g / dg
                 if not (lo < vn < hi):
-                    vn = 0.5 * (lo + hi)
-                if abs(vn - v) <= 1e-15 * (1.0 + abs(v)) or hi - lo <= 1e-16 * (1.0 + hi):
+                    vn = 0.5 * (lo + hi) if hi < math.inf else 2.0 * lo + ve
+                if abs(vn - v) <= 1e-12 * abs(v) + 1e-16:
                     v = vn
                     break
                 v = vn

@@ -42,6 +42,7 @@ def __getattr__(name: str):
         from .data import dataset as _d
         return getattr(_d, name)
     if name in ("compare", "Ranking"):
-        from . import compare as _cmp
-        return getattr(_cmp, name)
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.comparison"), name)
     raise AttributeError(f"module 'musclebench' has no attribute {name!r}")

@@ -1,0 +1,306 @@
+"""The comparison engine: fit every combination to one dataset and rank them.
+
+>>> import musclebench as mb
+>>> ranking = mb.compare(mb.load_dataset("datasets/piglet"), starts=4)   # doctest: +SKIP
+>>> ranking.best.combination, ranking.rows[0]["aic"]                      # doctest: +SKIP
+
+Each combination is fitted by :func:`musclebench.fit.optimise.fit_problem` on the same residual
+vector (see :mod:`musclebench.fit.problem`), then ranked by AIC (:mod:`musclebench.fit.criteria`).
+A combination that cannot be fitted (ill-posed model, solver failure, a plugin that raises) stays
+in the table as ``failed`` with its reason.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+from . import __version__
+from .errors import FitError, MusclebenchError
+from .executors import run_tasks
+from .fit import criteria
+from .fit.optimise import FitResult, fit_problem
+from .fit.problem import FitProblem
+from .model.combination import Combination, combinations
+from .report.files import atomic_write, provenance, write_json
+
+OBJECTIVE = (
+    "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
+    "w_i = N / (n_trials N_i), so every trial weighs the same; 'point': w_i = 1. "
+    "AIC = N ln(SSE/N) + 2k, AICc = AIC + 2k(k+1)/(N-k-1), BIC = N ln(SSE/N) + k ln N, "
+    "k = fitted parameters including switching times, N = number of data points."
+)
+
+
+@dataclass(frozen=True)
+class CompareSettings:
+    """Everything besides the data and the combination that determines a fit."""
+
+    starts: int = 8
+    seed: int = 0
+    switching: str = "per-trial"
+    window: tuple[float, float] = (0.02, 0.05)
+    weighting: str = "trial"
+    fit: Optional[tuple[str, ...]] = None
+    fix: tuple[tuple[str, float], ...] = ()
+    max_nfev: int = 60
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["window"] = list(self.window)
+        d["fit"] = list(self.fit) if self.fit is not None else None
+        d["fix"] = dict(self.fix)
+        return d
+
+
+def fit_combination(dataset, combination: Combination, settings: CompareSettings) -> FitResult:
+    """Fit one combination; every failure becomes a ``failed`` result with its reason."""
+    try:
+        problem = FitProblem(
+            dataset, combination,
+            fit=[n for n in settings.fit if n in combination.specs()] if settings.fit else None,
+            fix={k: v for k, v in settings.fix if k in combination.specs()},
+            switching=settings.switching, window=settings.window, weighting=settings.weighting,
+        )
+        return fit_problem(problem, starts=settings.starts, seed=settings.seed,
+                           max_nfev=settings.max_nfev)
+    except MusclebenchError as exc:
+        reason = str(exc)
+    except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
+        reason = f"{type(exc).__name__} raised in sub-model code: {exc}"
+    return FitResult(combination.name, combination.key, "failed", message=reason,
+                     n_points=dataset.n_points)
+
+
+def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings) -> str:
+    blob = json.dumps([__version__, dataset_hash, name, settings.to_dict()], sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^0-9A-Za-z_.-]", "_", name.replace("/", "__"))
+
+
+@dataclass
+class Ranking:
+    """Fits of several combinations to one dataset, ranked by AIC.
+
+    Attributes
+    ----------
+    rows
+        One plain dict per combination, best first (see :data:`ROW_COLUMNS`).
+    results
+        :class:`~musclebench.fit.optimise.FitResult` by combination name.
+    """
+
+    dataset_name: str
+    dataset_hash: str
+    settings: CompareSettings
+    results: dict[str, FitResult]
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if not self.rows:
+            self.rows = rank_rows(list(self.results.values()))
+
+    @property
+    def best(self) -> Optional[FitResult]:
+        """The best (lowest AIC) successful fit, or ``None`` if all failed."""
+        for row in self.rows:
+            if row["status"] == "ok":
+                return self.results[row["combination"]]
+        return None
+
+    @property
+    def best_parameters(self) -> dict[str, float]:
+        return dict(self.best.values) if self.best else {}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "dataset": {"name": self.dataset_name, "sha256": self.dataset_hash},
+            "objective": OBJECTIVE,
+            "provenance": provenance(self.settings.to_dict()),
+            "ranking": self.rows,
+            "fits": {n: r.to_dict() for n, r in self.results.items()},
+        }
+
+    def to_json(self, path=None) -> str:
+        text = json.dumps(self.to_dict(), indent=2, default=_json_float) + "\n"
+        if path is not None:
+            atomic_write(path, text)
+        return text
+
+    def to_csv(self, path=None) -> str:
+        from .cli._common import format_csv
+
+        text = format_csv(self.rows, ROW_COLUMNS)
+        if path is not None:
+            atomic_write(path, text)
+        return text
+
+    def parameter_rows(self) -> list[dict[str, Any]]:
+        """Long table: combination, parameter, value, stderr, fitted."""
+        out = []
+        for row in self.rows:
+            res = self.results[row["combination"]]
+            for name, value in res.values.items():
+                out.append({"combination": res.combination, "parameter": name, "value": value,
+                            "stderr": res.stderr.get(name), "fitted": name in res.free})
+        return out
+
+
+def _json_float(o: Any) -> Any:
+    return float(o)
+
+
+ROW_COLUMNS = ("rank", "combination", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
+               "akaike_weight", "aicc", "bic", "starts_at_best", "message")
+
+
+def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
+    """Ranking rows sorted by AIC (failed last, ties by name)."""
+    ok = sorted((r for r in results if r.ok), key=lambda r: (r.aic, r.combination))
+    failed = sorted((r for r in results if not r.ok), key=lambda r: r.combination)
+    aics = [r.aic for r in ok]
+    weights = criteria.akaike_weights(aics)
+    best = min(aics) if aics else math.nan
+    rows = []
+    for i, r in enumerate(ok + failed):
+        rows.append({
+            "rank": i + 1 if r.ok else None,
+            "combination": r.combination,
+            "activation": r.key[0], "eccentric": r.key[1], "series": r.key[2],
+            "status": r.status,
+            "k": r.k if r.ok else None,
+            "n": r.n_points,
+            "sse": r.sse if r.ok else None,
+            "rmse_N": r.rmse if r.ok else None,
+            "aic": r.aic if r.ok else None,
+            "delta_aic": r.aic - best if r.ok else None,
+            "akaike_weight": weights[i] if r.ok else 0.0,
+            "aicc": r.aicc if r.ok else None,
+            "bic": r.bic if r.ok else None,
+            "starts_at_best": f"{r.n_best}/{r.n_starts}" if r.ok else None,
+            "message": r.message,
+        })
+    return rows
+
+
+def compare(
+    dataset,
+    activation: Optional[Sequence[str]] = None,
+    eccentric: Optional[Sequence[str]] = None,
+    series: Optional[Sequence[str]] = None,
+    *,
+    starts: int = 8,
+    seed: int = 0,
+    switching: str = "per-trial",
+    window: tuple[float, float] = (0.02, 0.05),
+    weighting: str = "trial",
+    fit: Optional[Sequence[str]] = None,
+    fix: Optional[Mapping[str, float]] = None,
+    max_nfev: int = 60,
+    jobs: int = 1,
+    scheduler: Optional[str] = None,
+    output: Optional[str | Path] = None,
+    resume: bool = False,
+    registry=None,
+    combos: Optional[Sequence[Combination]] = None,
+    progress: Optional[Callable[[int, int, FitResult], None]] = None,
+) -> Ranking:
+    """Fit every combination (or the chosen subset) to ``dataset`` and rank them.
+
+    Parameters
+    ----------
+    dataset
+        A loaded :class:`~musclebench.data.dataset.Dataset`.
+    activation, eccentric, series
+        Restrict a role to these sub-model names (default: every registered one).
+    starts, seed
+        Multi-start size and seed (see :mod:`musclebench.fit.optimise`).
+    switching, window, weighting
+        See :class:`~musclebench.fit.problem.FitProblem`.
+    fit, fix
+        Override which parameters are fitted / hold parameters at values.
+    jobs, scheduler
+        Local processes, or a Dask scheduler address (see :mod:`musclebench.executors`).
+    output
+        If given, each finished fit is saved to ``output/fits/`` at once (atomically), which
+        ``resume=True`` reuses; the ranking files are written by :func:`musclebench.report`.
+    progress
+        Called as ``progress(done, total, result)`` after each fit.
+
+    Returns
+    -------
+    Ranking
+    """
+    if starts < 1:
+        raise FitError(f"--starts must be at least 1, got {starts}")
+    if jobs < 1:
+        raise FitError(f"--jobs must be at least 1, got {jobs}")
+    settings = CompareSettings(
+        starts=int(starts), seed=int(seed), switching=switching,
+        window=(float(window[0]), float(window[1])), weighting=weighting,
+        fit=tuple(fit) if fit else None, fix=tuple(sorted((fix or {}).items())),
+        max_nfev=int(max_nfev),
+    )
+    combos = list(combos) if combos is not None else list(
+        combinations(registry, activation, eccentric, series)
+    )
+    if not combos:
+        raise FitError("no combination to fit")
+    if fit:
+        known = set().union(*(c.specs() for c in combos))
+        unknown = [n for n in fit if n not in known and not n.startswith("switch.")]
+        if unknown:
+            raise FitError(f"--fit: no combination has parameter(s) {', '.join(unknown)}")
+    dataset_hash = dataset.sha256()
+    fits_dir = Path(output) / "fits" if output is not None else None
+    results: dict[str, FitResult] = {}
+    pending: list[Combination] = []
+    for comb in combos:
+        cached = _load_cached(fits_dir, comb, dataset_hash, settings) if resume else None
+        if cached is not None:
+            results[comb.name] = cached
+        else:
+            pending.append(comb)
+    total = len(combos)
+    if progress:
+        for r in results.values():
+            progress(len(results), total, r)
+
+    def done(i: int, res: FitResult) -> None:
+        results[res.combination] = res
+        if fits_dir is not None:
+            write_json(fits_dir / f"{_safe(res.combination)}.json", {
+                "fingerprint": _fingerprint(dataset_hash, res.combination, settings),
+                "result": res.to_dict(),
+            })
+        if progress:
+            progress(len(results), total, res)
+
+    tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
+    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done)
+    ordered = {c.name: results[c.name] for c in combos}
+    return Ranking(dataset.name, dataset_hash, settings, ordered)
+
+
+def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
+                 settings: CompareSettings) -> Optional[FitResult]:
+    if fits_dir is None:
+        return None
+    path = fits_dir / f"{_safe(comb.name)}.json"
+    try:
+        blob = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings):
+        return None
+    try:
+        return FitResult.from_dict(blob["result"])
+    except (KeyError, TypeError):
+        return None

@@ -1,0 +1,1 @@
+"""Fitting: the fit problem (residuals, weighting), the optimiser (multi-start) and criteria."""

@@ -1,0 +1,268 @@
+"""Multi-start bounded least squares with lmfit (Trust Region Reflective).
+
+Start 0 is the dataset's preset with the nominal switching times; the other starts are a seeded
+Latin hypercube: model parameters log-uniform within [x/``spread``, x·``spread``] of the preset
+value (clipped to the bounds), switching times uniform within their window. The seed of each
+combination is derived from the user's seed and the combination's name, so results do not depend
+on the order or the number of workers.
+"""
+from __future__ import annotations
+
+import math
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from typing import Any, Optional
+
+import lmfit
+import numpy as np
+from scipy.stats import qmc
+from threadpoolctl import threadpool_limits
+
+from ..errors import MusclebenchError
+from . import criteria
+from .problem import FitProblem, lmfit_name
+
+#: Starts whose SSE is within this relative distance of the best count as reaching the optimum.
+SAME_OPTIMUM_RTOL = 1e-3
+#: Convergence tolerances of scipy's least_squares (relative change of cost / of x).
+FTOL = 1e-8
+XTOL = 1e-8
+GTOL = 1e-8
+#: Correlations above this (absolute) flag a parameter pair as poorly identifiable.
+CORRELATION_FLAG = 0.95
+
+
+@dataclass
+class FitResult:
+    """Outcome of fitting one combination (plain data; JSON round-trips via to_dict/from_dict)."""
+
+    combination: str
+    key: tuple[str, str, str]
+    status: str  # "ok" or "failed"
+    message: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+    free: list[str] = field(default_factory=list)
+    stderr: dict[str, Optional[float]] = field(default_factory=dict)
+    correlated: list[tuple[str, str, float]] = field(default_factory=list)
+    sse: float = math.nan
+    n_points: int = 0
+    k: int = 0
+    n_starts: int = 0
+    n_best: int = 0
+    start_sse: list[float] = field(default_factory=list)
+    nfev: int = 0
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def rmse(self) -> float:
+        return math.sqrt(self.sse / self.n_points) if self.ok else math.nan
+
+    @property
+    def aic(self) -> float:
+        return criteria.aic(self.sse, self.n_points, self.k) if self.ok else math.nan
+
+    @property
+    def aicc(self) -> float:
+        return criteria.aicc(self.sse, self.n_points, self.k) if self.ok else math.nan
+
+    @property
+    def bic(self) -> float:
+        return criteria.bic(self.sse, self.n_points, self.k) if self.ok else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["key"] = list(self.key)
+        d["correlated"] = [list(c) for c in self.correlated]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "FitResult":
+        d = dict(d)
+        d["key"] = tuple(d["key"])
+        d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
+        return cls(**d)
+
+
+def combination_seed(seed: int, name: str) -> int:
+    """Seed for one combination: independent of scheduling."""
+    return (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**32)
+
+
+def start_points(problem: FitProblem, starts: int, seed: int, spread: float = 2.0) -> np.ndarray:
+    """``starts`` start vectors (row 0 = preset and nominal switching times)."""
+    x0 = problem.x0
+    lo, hi = problem.lower, problem.upper
+    pts = [x0]
+    if starts > 1:
+        sampler = qmc.LatinHypercube(d=x0.size, seed=np.random.default_rng(seed))
+        u = sampler.random(starts - 1)
+        for row in u:
+            x = np.empty_like(x0)
+            for j, p in enumerate(problem.free):
+                if p.kind == "model" and x0[j] > 0:
+                    a = max(lo[j], x0[j] / spread)
+                    b = min(hi[j], x0[j] * spread)
+                    x[j] = math.exp(math.log(a) + row[j] * (math.log(b) - math.log(a)))
+                else:
+                    x[j] = lo[j] + row[j] * (hi[j] - lo[j])
+            pts.append(x)
+    out = np.array(pts)
+    # least_squares wants starts strictly inside the bounds
+    span = hi - lo
+    return np.clip(out, lo + 1e-9 * span, hi - 1e-9 * span)
+
+
+class _Objective:
+    """Residual and Jacobian callables for lmfit, sharing the last residual evaluation."""
+
+    def __init__(self, problem: FitProblem):
+        self.problem = problem
+        self.keys = [lmfit_name(n) for n in problem.names]
+        self.cache: tuple[Optional[np.ndarray], Optional[np.ndarray]] = (None, None)
+        self.failure: Optional[str] = None
+        self.nfev = 0
+
+    def vector(self, params: lmfit.Parameters) -> np.ndarray:
+        return np.array([params[k].value for k in self.keys])
+
+    def residual(self, params: lmfit.Parameters) -> np.ndarray:
+        x = self.vector(params)
+        r, err = self.problem.safe_residuals(x)
+        self.nfev += 1
+        if err:
+            self.failure = err
+        self.cache = (x, r)
+        return r
+
+    def jacobian(self, params: lmfit.Parameters) -> np.ndarray:
+        x = self.vector(params)
+        cx, cr = self.cache
+        r0 = cr if cx is not None and np.array_equal(cx, x) else self.problem.safe_residuals(x)[0]
+        self.nfev += x.size
+        return self.problem.jacobian(x, r0)
+
+
+def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
+    params = lmfit.Parameters()
+    for p, v in zip(problem.free, x):
+        params.add(lmfit_name(p.name), value=float(v), min=p.lower, max=p.upper)
+    return params
+
+
+def fit_problem(problem: FitProblem, starts: int = 8, seed: int = 0, max_nfev: int = 60
+                ) -> FitResult:
+    """Fit one problem from ``starts`` seeded starts and keep the best.
+
+    Parameters
+    ----------
+    problem
+        The fit problem.
+    starts
+        Number of starts (≥ 1).
+    seed
+        User seed; combined with the combination name.
+    max_nfev
+        Residual evaluations allowed per start (each Jacobian counts as one evaluation in
+        scipy's budget).
+
+    Returns
+    -------
+    FitResult
+        ``status == "failed"`` with the reason if no start gave a finite, simulable optimum.
+    """
+    # One BLAS thread: the Jacobians are tall and thin, and threaded BLAS on top of the
+    # process-level parallelism of `compare` is 10-30x slower here (see README, Performance).
+    with threadpool_limits(limits=1):
+        return _fit_problem(problem, starts, seed, max_nfev)
+
+
+def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> FitResult:
+    t0 = time.perf_counter()
+    comb = problem.combination
+    if not problem.free:
+        starts = 1
+    pts = start_points(problem, max(1, starts), combination_seed(seed, comb.name))
+    best: Optional[tuple[float, lmfit.minimizer.MinimizerResult]] = None
+    start_sse: list[float] = []
+    reasons: list[str] = []
+    nfev = 0
+    for x in pts:
+        obj = _Objective(problem)
+        r0, err = problem.safe_residuals(x)
+        if err:
+            reasons.append(err)
+            start_sse.append(math.inf)
+            continue
+        if not problem.free:
+            sse = float(r0 @ r0)
+            start_sse.append(sse)
+            best = (sse, None)  # type: ignore[assignment]
+            break
+        mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
+        try:
+            res = mini.least_squares(jac=obj.jacobian, max_nfev=max_nfev, x_scale="jac",
+                                     ftol=FTOL, xtol=XTOL, gtol=GTOL)
+        except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
+            reasons.append(str(exc))
+            start_sse.append(math.inf)
+            continue
+        nfev += obj.nfev
+        xb = obj.vector(res.params)
+        r, err = problem.safe_residuals(xb)
+        if err:
+            reasons.append(err)
+            start_sse.append(math.inf)
+            continue
+        sse = float(r @ r)
+        start_sse.append(sse)
+        if best is None or sse < best[0]:
+            best = (sse, res)
+    seconds = time.perf_counter() - t0
+    if best is None:
+        reason = reasons[0] if reasons else "no start could be simulated"
+        return FitResult(comb.name, comb.key, "failed", message=reason, free=problem.names,
+                         n_points=problem.n_points, k=len(problem.free), n_starts=len(pts),
+                         start_sse=start_sse, nfev=nfev, seconds=seconds)
+    sse, res = best
+    if res is None:
+        xb = problem.x0
+        stderr: dict[str, Optional[float]] = {}
+        correlated: list[tuple[str, str, float]] = []
+    else:
+        xb = obj_vector(problem, res.params)
+        stderr, correlated = _uncertainties(problem, res)
+    n_best = sum(1 for s in start_sse if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
+    return FitResult(
+        comb.name, comb.key, "ok", message="", values=problem.values(xb), free=problem.names,
+        stderr=stderr, correlated=correlated, sse=sse, n_points=problem.n_points,
+        k=len(problem.free), n_starts=len(pts), n_best=n_best, start_sse=start_sse, nfev=nfev,
+        seconds=seconds,
+    )
+
+
+def obj_vector(problem: FitProblem, params: lmfit.Parameters) -> np.ndarray:
+    return np.array([params[lmfit_name(n)].value for n in problem.names])
+
+
+def _uncertainties(problem: FitProblem, res) -> tuple[dict[str, Optional[float]],
+                                                       list[tuple[str, str, float]]]:
+    stderr: dict[str, Optional[float]] = {}
+    correlated: list[tuple[str, str, float]] = []
+    for n in problem.names:
+        p = res.params[lmfit_name(n)]
+        stderr[n] = float(p.stderr) if p.stderr is not None and math.isfinite(p.stderr) else None
+    seen = set()
+    for n in problem.names:
+        p = res.params[lmfit_name(n)]
+        for other_key, c in (p.correl or {}).items():
+            other = problem.names[[lmfit_name(m) for m in problem.names].index(other_key)]
+            pair = tuple(sorted((n, other)))
+            if abs(c) >= CORRELATION_FLAG and pair not in seen:
+                seen.add(pair)
+                correlated.append((pair[0], pair[1], float(c)))
+    return stderr, correlated

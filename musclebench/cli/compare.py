@@ -1,0 +1,120 @@
+"""``musclebench compare PATH``: fit every combination to a dataset and rank them."""
+from __future__ import annotations
+
+import sys
+import time
+
+from ..comparison import ROW_COLUMNS, compare
+from ..data.dataset import load_dataset
+from ..errors import MusclebenchError
+from ..executors import default_jobs
+from ..model.combination import combinations
+from ..registry import get_registry
+from ._common import emit, emit_rows, format_table, parse_assignments
+
+DEFAULT_STARTS = 4
+
+
+def _names(values):
+    if not values:
+        return None
+    out = []
+    for v in values:
+        out += [x for x in v.split(",") if x]
+    return out
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="fit every sub-model combination to a dataset and rank them",
+                       description=__doc__)
+    p.add_argument("path", help="dataset directory (e.g. datasets/piglet)")
+    for role in ("activation", "eccentric", "series"):
+        p.add_argument(f"--{role}", action="append", metavar="NAME",
+                       help=f"only these {role} sub-models (repeat or comma-separate)")
+    p.add_argument("--fit", nargs="+", metavar="NAME",
+                   help="fit exactly these parameters (qualified names) instead of the defaults")
+    p.add_argument("--fix", nargs="+", metavar="NAME=VALUE", help="hold parameters at values")
+    p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
+                   help="fit switching times per trial (default), shared, or keep them nominal")
+    p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
+                   default=(0.02, 0.05), help="switching-time window around nominal [s]")
+    p.add_argument("--weighting", choices=("trial", "point"), default="trial",
+                   help="trial: every trial weighs the same (default); point: every point")
+    p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
+                   help=f"multi-start size (default {DEFAULT_STARTS})")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
+    p.add_argument("--max-nfev", type=int, default=60, help="evaluations per start (default 60)")
+    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:port)")
+    p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
+    p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
+    p.add_argument("--format", choices=("table", "json", "csv"), default="table")
+    p.set_defaults(func=run)
+
+
+class Progress:
+    """A progress bar on stderr (one line per fit when stderr is not a terminal)."""
+
+    def __init__(self, total: int):
+        self.total = total
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        if self.tty:
+            self._draw(0, "")
+
+    def _draw(self, done: int, label: str) -> None:
+        width = 24
+        fill = int(width * done / max(self.total, 1))
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} "
+                         f"{time.perf_counter() - self.t0:6.1f} s  {label[:50]:<50}")
+        sys.stderr.flush()
+
+    def __call__(self, done: int, total: int, res) -> None:
+        label = f"{res.combination} {res.status}"
+        if self.tty:
+            self._draw(done, label)
+            if done == total:
+                sys.stderr.write("\n")
+        else:
+            sys.stderr.write(f"[{done}/{total}] {label} ({res.seconds:.1f} s)\n")
+        sys.stderr.flush()
+
+
+def run(args) -> int:
+    if args.resume and not args.output:
+        raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
+    dataset = load_dataset(args.path)
+    registry = get_registry()
+    for problem in registry.problems:
+        print(f"musclebench: warning: {problem}", file=sys.stderr)
+    combos = list(combinations(registry, _names(args.activation), _names(args.eccentric),
+                               _names(args.series)))
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    ranking = compare(
+        dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
+        window=tuple(args.window), weighting=args.weighting, fit=args.fit,
+        fix=parse_assignments(args.fix, "--fix"), max_nfev=args.max_nfev, jobs=jobs,
+        scheduler=args.scheduler, output=args.output, resume=args.resume,
+        progress=Progress(len(combos)),
+    )
+    if args.output:
+        from ..report.compare_report import write_compare_outputs
+
+        report = write_compare_outputs(ranking, dataset, {c.name: c for c in combos}, args.output)
+        print(f"musclebench: wrote {report.parent}/ (report: {report})", file=sys.stderr)
+    if args.format == "json":
+        emit(ranking.to_json())
+    elif args.format == "csv":
+        emit(ranking.to_csv())
+    else:
+        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic")]
+        emit(f"dataset {dataset.name} ({len(dataset.trials)} trials, {dataset.n_points} points); "
+             f"ranked by AIC\n")
+        emit(format_table(ranking.rows, cols, floatfmt=".5g"))
+        for row in ranking.rows:
+            if row["status"] != "ok":
+                emit(f"failed: {row['combination']}: {row['message']}\n")
+        best = ranking.best
+        if best:
+            emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")
+    return 0

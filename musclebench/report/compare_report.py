@@ -1,0 +1,118 @@
+"""Write the output directory of ``musclebench compare --output DIR``.
+
+Files (each written atomically): ``ranking.csv``, ``ranking.json`` (ranking, every fit,
+objective, provenance: versions, dataset hash, seed and settings), ``parameters.csv``,
+``figures/<combination>.png``, ``figures/ranking.png`` and ``report.md`` tying them together.
+``fits/`` holds one JSON per finished fit (written during the run; used by ``--resume``).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..cli._common import format_csv
+from ..fit.problem import FitProblem
+from ..model.combination import Combination
+from .figures import fit_figure, ranking_figure, save
+from .files import atomic_write
+
+
+def model_curves(dataset, combination: Combination, result, ranking) -> list[Optional[np.ndarray]]:
+    """Model force at the data's sample times for a fitted combination."""
+    s = ranking.settings
+    problem = FitProblem(dataset, combination,
+                         fit=[n for n in result.free if not n.startswith("switch.")],
+                         fix=dict(s.fix) or None, switching=s.switching, window=s.window,
+                         weighting=s.weighting)
+    x = np.array([result.values[n] for n in problem.names])
+    return [problem.simulate_trial(x, i) for i in range(len(dataset.trials))]
+
+
+def _fname(name: str) -> str:
+    return name.replace("/", "__")
+
+
+def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], output) -> Path:
+    """Write every result file of a comparison to ``output``; returns the report path."""
+    out = Path(output)
+    ranking.to_csv(out / "ranking.csv")
+    ranking.to_json(out / "ranking.json")
+    atomic_write(out / "parameters.csv", format_csv(
+        ranking.parameter_rows(), ["combination", "parameter", "value", "stderr", "fitted"]))
+    figs = out / "figures"
+    fig_names = {}
+    for row in ranking.rows:
+        res = ranking.results[row["combination"]]
+        if not res.ok:
+            continue
+        curves = model_curves(dataset, combos[res.combination], res, ranking)
+        path = figs / f"{_fname(res.combination)}.png"
+        save(fit_figure(dataset, curves, f"{res.combination}  (RMSE {res.rmse:.4g} N)"), path)
+        fig_names[res.combination] = path.name
+    if any(r["status"] == "ok" for r in ranking.rows):
+        save(ranking_figure(ranking.rows), figs / "ranking.png")
+    report = out / "report.md"
+    atomic_write(report, render_markdown(ranking, dataset, fig_names))
+    return report
+
+
+def _f(v, fmt=".4g") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return format(v, fmt) if isinstance(v, float) else str(v)
+
+
+def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
+    from ..comparison import OBJECTIVE
+    from .files import provenance
+
+    prov = provenance(ranking.settings.to_dict())
+    lines = [f"# musclebench comparison: {dataset.name}", ""]
+    if getattr(dataset, "synthetic", False):
+        lines += ["*The dataset is synthetic (simulated by musclebench).*", ""]
+    lines += [
+        f"- dataset sha256: `{ranking.dataset_hash}`",
+        f"- trials: {len(dataset.trials)}, points: {dataset.n_points}",
+        f"- musclebench {prov['musclebench']}, Python {prov['python']}, "
+        + ", ".join(f"{k} {v}" for k, v in prov["dependencies"].items()),
+        f"- plugins: {', '.join(prov['plugin_packages'])}",
+        f"- settings: `{ranking.settings.to_dict()}`",
+        f"- objective: {OBJECTIVE}",
+        "",
+        "## Ranking (by AIC)",
+        "",
+        "| rank | combination | status | k | RMSE [N] | AIC | ΔAIC | weight | AICc | BIC | starts at best |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in ranking.rows:
+        lines.append(
+            f"| {_f(r['rank'])} | {r['combination']} | {r['status']} | {_f(r['k'])} | "
+            f"{_f(r['rmse_N'])} | {_f(r['aic'], '.1f')} | {_f(r['delta_aic'], '.1f')} | "
+            f"{_f(r['akaike_weight'], '.3g')} | {_f(r['aicc'], '.1f')} | {_f(r['bic'], '.1f')} | "
+            f"{_f(r['starts_at_best'])} |"
+        )
+    failed = [r for r in ranking.rows if r["status"] != "ok"]
+    if failed:
+        lines += ["", "## Failed combinations", ""]
+        lines += [f"- **{r['combination']}**: {r['message']}" for r in failed]
+    if fig_names:
+        lines += ["", "![ranking](figures/ranking.png)", ""]
+    lines += ["", "## Fitted parameters", ""]
+    for r in ranking.rows:
+        res = ranking.results[r["combination"]]
+        if not res.ok:
+            continue
+        lines += [f"### {res.combination}", ""]
+        if res.combination in fig_names:
+            lines += [f"![{res.combination}](figures/{fig_names[res.combination]})", ""]
+        lines += ["| parameter | value | std. error |", "|---|---|---|"]
+        for n in res.free:
+            lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {_f(res.stderr.get(n), '.3g')} |")
+        if res.correlated:
+            lines += ["", "Poorly identifiable (|correlation| ≥ 0.95): " + "; ".join(
+                f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]
+        lines.append("")
+    return "\n".join(lines) + "\n"

@@ -89,7 +89,11 @@ def run(args: argparse.Namespace) -> int:
     preset = None if args.preset.lower() == "none" else reg.preset(args.preset)
     params = comb.parameters(preset, parse_assignments(args.set))
     protocol = Protocol(t_on=args.t_on, t_off=args.t_off, t_end=args.t_end)
-    times = protocol.times(args.dt)
+    import numpy as np
+
+    # round away the float noise of k·dt so the CSV says 0.15, not 0.15000000000000002
+    times = np.round(protocol.times(args.dt), 12)
+    times = times[times <= protocol.t_end]
     backend = args.backend
     if backend == "auto":
         backend = "compiled" if comb.compiled else "python"

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
     from ..analyses._cli import add_model_options, add_output_options
 
     p = subparsers.add_parser(
-        "velocities", help="peak CE shortening/lengthening speeds as % of v_max",
+        "velocities", help="peak CE shortening/lengthening speeds as %% of v_max",
         description="Peak CE shortening during stimulation and peak lengthening after "
                     "switch-off, per ICE, as % of v_max = l_opt B_rel0 / A_rel0.")
     add_model_options(p)

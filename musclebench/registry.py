@@ -181,6 +181,8 @@ def build_registry(
                 continue
             add(plugin, Provider(ep.name, package, version))
     for i, plugin in enumerate(extra_plugins):
+        if pm.is_registered(plugin):  # also installed: already loaded through its entry point
+            continue
         name = getattr(plugin, "__name__", None) or f"{type(plugin).__name__}-{i}"
         add(plugin, Provider(name, "(in-process)", "n/a"))
 

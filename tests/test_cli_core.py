@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -186,8 +187,12 @@ def test_second_simulate_call_is_fast():
 @pytest.fixture(scope="module")
 def example_target(tmp_path_factory) -> Path:
     target = tmp_path_factory.mktemp("plugin-target")
+    # build from a copy so that pip's build/ and *.egg-info never land in the source tree
+    source = tmp_path_factory.mktemp("plugin-source") / EXAMPLE.name
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info",
+                                                                    "__pycache__"))
     base = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-input",
-            "--disable-pip-version-check", "--target", str(target), str(EXAMPLE)]
+            "--disable-pip-version-check", "--target", str(target), str(source)]
     proc = subprocess.run(base[:5] + ["--no-build-isolation"] + base[5:], capture_output=True,
                           text=True, timeout=300)
     if proc.returncode != 0:  # no 'wheel' in the environment: let pip build in isolation

@@ -213,3 +213,11 @@ def test_preset_from_plugin():
     flat = comb.parameters(reg.preset("mb-test")).flat()
     assert flat["ce.F_max"] == 99.0 and flat["activation.m"] == 20.0
     assert flat["ce.l_opt"] == 0.015  # default kept
+
+
+def test_extra_plugin_already_loaded_through_entry_point_is_not_a_problem():
+    import musclebench_plugins.activation.hatze as hatze_module
+
+    reg = build_registry(extra_plugins=[hatze_module])
+    assert reg.problems == []
+    assert set(reg.submodels["activation"]) == {"hatze", "zajac"}

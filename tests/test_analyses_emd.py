@@ -54,9 +54,12 @@ def test_change_point_bootstrap():
     assert cp.bootstrap_sd is not None and 0 < cp.bootstrap_sd < 5e-3
 
 
-def test_model_based_recovers_switching_within_2ms(piglet):
+@pytest.mark.parametrize("fitter", ["local", "project"])
+def test_model_based_recovers_switching_within_2ms(piglet, fitter):
+    if fitter == "project":
+        pytest.importorskip("musclebench.fit.optimise")
     ds = piglet.subset(["h085", "h100", "h110"])
-    vals = fit_switching(ds)
+    vals = fit_switching(ds, fitter=fitter)
     for tid in ds.trial_ids:
         sw = switching_from_values(vals, tid)
         truth = ds.truth.switching[tid]
@@ -64,18 +67,20 @@ def test_model_based_recovers_switching_within_2ms(piglet):
         assert abs(sw["t_off"] - truth.t_off) < 2e-3, tid
 
 
-def test_emd_force_onset_lags_switch_and_calibration(piglet):
-    res = emd(piglet, replicates=3)
+def test_emd_calibrated_recovers_switching_within_2ms(piglet):
+    # the embedded dataset's truth: on-delays 3-8 ms, off-delays 2-10 ms, sd 0.05 N, 1 kHz
+    res = emd(piglet)
     rows = {r["trial"]: r for r in res.rows()}
     for tid, sw in piglet.truth.switching.items():
-        true_on = (sw.t_on - 0.1) * 1e3
         r = rows[tid]
-        # the detectable force onset is late: never earlier than the switch
-        assert r["onset_emd_ms"] > true_on - 1.0
-        assert r["detect_delay_on_ms"] > 0
-        # calibration removes most of the lag at the longer lengths (larger force rise)
-        if piglet.trial(tid).l_mtc >= 0.0578:
-            assert abs(r["calibrated_on_emd_ms"] - true_on) < 4.0, tid
+        true_on, true_off = (sw.t_on - 0.1) * 1e3, (sw.t_off - 1.1) * 1e3
+        assert abs(r["calibrated_on_emd_ms"] - true_on) < 2.0, tid
+        assert abs(r["calibrated_off_emd_ms"] - true_off) < 2.0, tid
+        # the observable force onset is late: it lags the switch (by 2-21 ms here)
+        assert r["onset_emd_ms"] > true_on
+        assert r["onset_lag_ms"] > 1.0
+    # and the lag is longest at the shortest length (small, slow rise)
+    assert rows["h085"]["onset_lag_ms"] > rows["h110"]["onset_lag_ms"]
     assert res.to_dict()["trials"][0]["force_onset"]["ci68"] is not None
 
 
@@ -83,7 +88,12 @@ def test_emd_with_fit_values_side_by_side(piglet):
     sw = piglet.truth.switching
     values = {f"switch.{k}.t_on": v.t_on for k, v in sw.items()}
     values.update({f"switch.{k}.t_off": v.t_off for k, v in sw.items()})
-    res = emd(piglet, values, calibrate=False)
+
+    class FakeFitResult:  # anything with .values (a FitResult) is accepted
+        pass
+    fr = FakeFitResult()
+    fr.values = values
+    res = emd(piglet, fr, calibrate=False)
     for r in res.rows():
         assert r["model_on_emd_ms"] == pytest.approx((sw[r["trial"]].t_on - 0.1) * 1e3)
         assert r["calibrated_on_emd_ms"] is None

@@ -14,10 +14,10 @@ Three estimates per trial, side by side (docs/analyses.md explains the choice):
 2. **Calibrated switching time** — the force onset is *not* the switching time: after t_on the
    activation must build up (Hatze: q − q₀ ∝ (t − t_on)^ν, the force departs even more slowly)
    so the detectable departure from baseline lags the switch by a detection delay that grows
-   with noise and shrinks with amplitude. The delay is calibrated by applying the same detector
-   to noisy simulations (σ̂, the trial's sample times) of a reference model switched exactly at
-   the nominal times; the calibrated switching time is the force onset minus the mean simulated
-   delay. It therefore depends on the reference model (fitted values when given).
+   with noise and shrinks with amplitude. The switching time is estimated by a wide-window
+   change point (:data:`CALIBRATION_SETTINGS`, far less noisy) minus its median delay on noisy
+   simulations (σ̂, the trial's sample times) of a reference model switched exactly at the
+   nominal times. It therefore depends on the reference model (fitted values when given).
 3. **Model-based switching times** — the switching times of a fit (``switch.<trial>.t_on``,
    ``switch.<trial>.t_off``), from :func:`musclebench.fit.optimise.fit_problem` or a JSON file
    written by ``musclebench compare --output``.
@@ -209,10 +209,11 @@ def _fitted(t, f, tau, p):
 class DetectorSettings:
     """Windows of the detector, relative to the nominal switching times.
 
-    The onset window runs from ``t_on − pre`` to the first sample at which the force exceeds
-    baseline + ``frac`` × (plateau − baseline); τ is searched in [t_on − search_before,
-    that sample]. The fall window runs from ``t_off − pre`` to the first sample after t_off at
-    which the force has fallen by ``frac`` × (plateau − final force).
+    The onset window runs from ``t_on − pre`` (at least 5 samples) to the first sample at which
+    the force exceeds baseline + ``frac`` × (plateau − baseline); τ is searched in
+    [t_on − search_before, that sample]. The fall window runs from ``t_off − pre_off`` to the
+    first sample after t_off at which the force has fallen by ``frac_off`` × (plateau − final
+    force); τ is searched from t_off − search_before_off.
     """
 
     pre: float = 0.08
@@ -220,8 +221,18 @@ class DetectorSettings:
     search_before: float = 0.03
     pre_off: float = 0.04
     search_before_off: float = 0.02
+    frac_off: float = 0.25
     grid: float = 5e-4
     bootstrap: int = 0
+
+
+#: Detector used for the calibrated switching times: wide windows (75 % of the rise, 90 % of
+#: the fall) make the change point far less noisy; it is then no longer a "force onset" (the
+#: power law fitted over most of the rise extrapolates to before the switch), but after
+#: subtracting the simulated detection delay it estimates the switching time (tuned on
+#: synthetic piglet data, docs/analyses.md).
+CALIBRATION_SETTINGS = DetectorSettings(pre=0.08, frac=0.75, search_before=0.05, pre_off=0.1,
+                                        search_before_off=0.05, frac_off=0.9)
 
 
 def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0):
@@ -256,7 +267,7 @@ def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0
     else:
         plateau = float(np.median(f[before]))
         final = float(np.min(f[after]))
-        thr = plateau - s.frac * (plateau - final)
+        thr = plateau - s.frac_off * (plateau - final)
         below = np.nonzero(after & (f < thr))[0]
         if plateau - final < 5 * sigma or not below.size:
             out["off"] = ChangePoint(None, reason="no fall above the noise")
@@ -281,7 +292,7 @@ def _window_start(t: np.ndarray, nominal: float, pre: float, earliest: float) ->
 def detection_delay(comb, params, l_mtc: float, time: np.ndarray, protocol: Protocol,
                     sigma: float, settings: Optional[DetectorSettings] = None,
                     replicates: int = 10, seed: int = 0) -> dict[str, Optional[float]]:
-    """Mean delay (force onset − switching time) of the detector on simulated data.
+    """Median delay (change point − switching time) of the detector on simulated data.
 
     The reference model is switched exactly at ``protocol`` and sampled at ``time``; Gaussian
     noise of sd ``sigma`` is added (``replicates`` seeded draws; none if sigma is 0).
@@ -301,8 +312,8 @@ def detection_delay(comb, params, l_mtc: float, time: np.ndarray, protocol: Prot
             d_on.append(cps["on"].tau - protocol.t_on)
         if cps["off"].tau is not None:
             d_off.append(cps["off"].tau - protocol.t_off)
-    return {"on": float(np.mean(d_on)) if d_on else None,
-            "off": float(np.mean(d_off)) if d_off else None,
+    return {"on": float(np.median(d_on)) if d_on else None,
+            "off": float(np.median(d_off)) if d_off else None,
             "on_sd": float(np.std(d_on, ddof=1)) if len(d_on) > 1 else None,
             "off_sd": float(np.std(d_off, ddof=1)) if len(d_off) > 1 else None}
 
@@ -319,10 +330,13 @@ class TrialEMD:
     nominal: tuple[float, float]
     delay: dict[str, Optional[float]] = field(default_factory=dict)
     model: dict[str, float] = field(default_factory=dict)
+    wide: dict[str, ChangePoint] = field(default_factory=dict)
 
     def _cal(self, which: str) -> Optional[float]:
-        cp = self.on if which == "on" else self.off
+        cp = self.wide.get(which)
         d = self.delay.get(which)
+        if cp is None:
+            return None
         return None if cp.tau is None or d is None else cp.tau - d
 
     def row(self) -> dict[str, Any]:
@@ -339,12 +353,13 @@ class TrialEMD:
             "fall_emd_ms": ms(self.off.tau, t_off),
             "fall_se_ms": None if self.off.se is None else self.off.se * 1e3,
             "fall_p": self.off.p,
-            "detect_delay_on_ms": None if self.delay.get("on") is None
-            else self.delay["on"] * 1e3,
-            "detect_delay_off_ms": None if self.delay.get("off") is None
-            else self.delay["off"] * 1e3,
             "calibrated_on_emd_ms": ms(self._cal("on"), t_on),
             "calibrated_off_emd_ms": ms(self._cal("off"), t_off),
+            # how the observable force onset relates to the (estimated) switch
+            "onset_lag_ms": None if self.on.tau is None or self._cal("on") is None
+            else (self.on.tau - self._cal("on")) * 1e3,
+            "fall_lag_ms": None if self.off.tau is None or self._cal("off") is None
+            else (self.off.tau - self._cal("off")) * 1e3,
             "model_on_emd_ms": ms(self.model.get("t_on"), t_on),
             "model_off_emd_ms": ms(self.model.get("t_off"), t_off),
         }
@@ -359,7 +374,8 @@ class TrialEMD:
         d["force_onset"] = _cp_dict(self.on)
         d["force_fall"] = _cp_dict(self.off)
         d["calibrated"] = {"t_on": self._cal("on"), "t_off": self._cal("off"),
-                           "delay": self.delay}
+                           "delay": self.delay,
+                           "change_points": {k: _cp_dict(v) for k, v in self.wide.items()}}
         d["model_based"] = dict(self.model)
         return d
 
@@ -370,8 +386,8 @@ def _cp_dict(cp: ChangePoint) -> dict[str, Any]:
 
 
 COLUMNS = ("trial", "l_mtc", "noise_sd", "onset_emd_ms", "onset_se_ms", "calibrated_on_emd_ms",
-           "model_on_emd_ms", "fall_emd_ms", "fall_se_ms", "calibrated_off_emd_ms",
-           "model_off_emd_ms", "notes")
+           "model_on_emd_ms", "onset_lag_ms", "fall_emd_ms", "fall_se_ms",
+           "calibrated_off_emd_ms", "model_off_emd_ms", "fall_lag_ms", "notes")
 
 
 @dataclass
@@ -384,6 +400,7 @@ class EMDResult:
     reference: Optional[str] = None
     model_source: Optional[str] = None
     settings: Optional[DetectorSettings] = None
+    calibration_settings: Optional[DetectorSettings] = None
 
     def rows(self) -> list[dict[str, Any]]:
         return [t.row() for t in self.trials]
@@ -399,10 +416,13 @@ class EMDResult:
                                "power-law departure a*(t-tau)_+^p, p in [1, 6]; 68 % interval "
                                "from the likelihood profile (SSE - SSE_min <= sigma^2)",
                 "noise": "MAD of local linear-interpolation residuals",
-                "calibrated": "force onset minus the detector delay on noisy simulations of "
-                              "the reference model switched at the nominal times",
+                "calibrated": "change point of a wide-window detector minus its median delay "
+                              "on noisy simulations of the reference model switched at the "
+                              "nominal times",
                 "model_based": "fitted switching times",
                 "settings": s.__dict__,
+                "calibration_settings": None if self.calibration_settings is None
+                else self.calibration_settings.__dict__,
             },
             "reference_model": self.reference,
             "model_source": self.model_source,
@@ -413,7 +433,8 @@ class EMDResult:
 def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
         reference: Optional[tuple[Any, Any]] = None, calibrate: bool = True,
         settings: Optional[DetectorSettings] = None, replicates: int = 5, seed: int = 0,
-        model_source: Optional[str] = None) -> EMDResult:
+        model_source: Optional[str] = None,
+        calibration_settings: Optional[DetectorSettings] = None) -> EMDResult:
     """EMD of every trial of a dataset.
 
     Parameters
@@ -422,18 +443,27 @@ def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
         A :class:`musclebench.Dataset` (trials, nominal protocol).
     fit_values
         Fitted values (qualified names and ``switch.<trial>.t_on/t_off``) for the model-based
-        estimates; also the reference model's parameters for the calibration.
+        estimates, a mapping or an object with ``.values`` (a FitResult) or ``.best.values``
+        (a Ranking); also the reference model's parameters for the calibration.
     reference
         ``(combination, ModelParameters)`` of the calibration model; default the
         hatze/haeufle2014/haeufle2014 combination at the dataset's preset (or ``piglet``),
         fixed parameters and ``fit_values``.
     calibrate
-        Compute the detection delay (``replicates`` noisy simulations per trial).
+        Compute the calibrated switching times (``replicates`` noisy simulations per trial).
+    settings
+        Detector of the reported force onset / fall onset (:class:`DetectorSettings`).
+    calibration_settings
+        Detector of the calibrated estimate (default :data:`CALIBRATION_SETTINGS`).
     """
     from . import DEFAULT_COMBINATION, resolve_parameters, switching_from_values
     from ..model.combination import combination as _combination
 
+    if fit_values is not None and not isinstance(fit_values, Mapping):
+        holder = getattr(fit_values, "best", fit_values)
+        fit_values = dict(getattr(holder, "values"))
     s = settings or DetectorSettings()
+    cs = calibration_settings or CALIBRATION_SETTINGS
     prot = dataset.protocol
     ref_name = None
     if calibrate:
@@ -449,36 +479,60 @@ def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
         sigma = noise_level(t, f)
         cps = _detect(t, f, prot.t_on, prot.t_off, sigma, s, seed + 2 * k)
         delay: dict[str, Optional[float]] = {}
+        wide: dict[str, ChangePoint] = {}
         if calibrate and reference is not None:
+            wide = _detect(t, f, prot.t_on, prot.t_off, sigma,
+                           DetectorSettings(**{**cs.__dict__, "bootstrap": 0}), seed + 2 * k)
             try:
                 delay = detection_delay(reference[0], reference[1], tr.l_mtc, t, prot, sigma,
-                                        s, replicates, seed + 1000 + k)
+                                        cs, replicates, seed + 1000 + k)
             except SimulationError as exc:
                 delay = {"on": None, "off": None, "error": str(exc)}  # type: ignore[dict-item]
         model = switching_from_values(fit_values or {}, str(tr.id))
         out.append(TrialEMD(str(tr.id), float(tr.l_mtc), sigma, cps["on"], cps["off"],
-                            (prot.t_on, prot.t_off), delay, model))
-    res = EMDResult(getattr(dataset, "name", "dataset"), prot, out, ref_name, model_source, s)
+                            (prot.t_on, prot.t_off), delay, model, wide))
+    res = EMDResult(getattr(dataset, "name", "dataset"), prot, out, ref_name, model_source, s,
+                    cs if calibrate else None)
     res._data = [(np.asarray(tr.time, float), np.asarray(tr.force, float))  # type: ignore
                  for tr in dataset.trials]
     return res
 
 
 def fit_switching(dataset: Any, comb=None, params=None, names: Optional[Sequence[str]] = None,
-                  max_nfev: int = 30) -> dict[str, float]:
-    """Model-based switching times by a local least-squares fit (minimal stand-in).
+                  max_nfev: int = 30, starts: int = 1, seed: int = 0,
+                  fitter: str = "auto") -> dict[str, float]:
+    """Model-based switching times: fit the model and each trial's t_on/t_off.
 
-    Fits ``names`` (default: the combination's default fitted parameters) and each trial's
-    t_on/t_off, starting from ``params`` (default: the dataset's preset and fixed values) and
-    the nominal times, with :func:`musclebench.analyses.design.refit`. Returns
+    ``fitter="auto"`` uses the project's fitter
+    (:func:`musclebench.fit.optimise.fit_problem` on a per-trial-switching
+    :class:`~musclebench.fit.problem.FitProblem`, ``starts`` starts, the first at the preset)
+    when ``params`` and ``names`` are not given; otherwise (or with ``fitter="local"``) a
+    local least-squares fit (:func:`musclebench.analyses.design.refit`) of ``names`` (default:
+    the default fitted parameters not fixed by the dataset) from ``params`` (default: the
+    dataset's preset and fixed values) and the nominal times. Returns
     ``{"switch.<trial>.t_on": ..., "switch.<trial>.t_off": ..., <qualified name>: ...}``.
     """
     from . import DEFAULT_COMBINATION, resolve_parameters
     from .design import Candidate, refit
     from .sensitivity import default_parameters
+    from ..errors import FitError
     from ..model.combination import combination as _combination
 
     comb = comb or _combination(*DEFAULT_COMBINATION)
+    if fitter not in ("auto", "local", "project"):
+        raise MusclebenchError(f"unknown fitter {fitter!r} (auto, local, project)")
+    if fitter != "local" and params is None and names is None:
+        try:
+            from ..fit.optimise import fit_problem
+            from ..fit.problem import FitProblem
+        except ImportError:
+            if fitter == "project":
+                raise
+        else:
+            res = fit_problem(FitProblem(dataset, comb), starts=starts, seed=seed)
+            if not res.ok:
+                raise FitError(f"fit of {comb.name} failed: {res.message}")
+            return dict(res.values)
     if params is None:
         params = resolve_parameters(comb, getattr(dataset, "preset", None) or "piglet", None,
                                     getattr(dataset, "fixed_parameters", None))

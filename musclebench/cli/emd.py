@@ -75,17 +75,15 @@ def run(args) -> int:
 
 
 def _fit_now(ds, seed):
-    """Fit the reference combination with musclebench.fit if present, else a local refit."""
+    """Fit the reference combination (musclebench.fit if present, else a local refit)."""
     from ..analyses import DEFAULT_COMBINATION
+    from ..analyses.emd import fit_switching
     from ..model.combination import combination
 
     comb = combination(*DEFAULT_COMBINATION)
     try:
-        from ..fit.optimise import fit_problem
-        from ..fit.problem import FitProblem
+        import musclebench.fit.optimise  # noqa: F401
+        source = f"fit_problem({comb.name}, 8 starts)"
+        return fit_switching(ds, comb, starts=8, seed=seed), source
     except ImportError:
-        from ..analyses.emd import fit_switching
-
-        return fit_switching(ds, comb), f"local least-squares refit of {comb.name}"
-    res = fit_problem(FitProblem(ds, comb), seed=seed)
-    return dict(res.values), f"fit_problem({comb.name})"
+        return fit_switching(ds, comb, fitter="local"), f"local refit of {comb.name}"

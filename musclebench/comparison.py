@@ -283,10 +283,32 @@ def compare(
         if progress:
             progress(len(results), total, res)
 
+    # Longest first (estimated from one probe ICE) balances the workers; results do not depend
+    # on the order.
+    pending.sort(key=lambda c: -_cost_estimate(dataset, c))
     tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
     run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done)
     ordered = {c.name: results[c.name] for c in combos}
     return Ranking(dataset.name, dataset_hash, settings, ordered)
+
+
+def _cost_estimate(dataset, comb: Combination) -> float:
+    """Integrator steps of the preset ICE of the longest trial (python path: x100)."""
+    from .simulate import simulate_ice
+
+    trial = max(dataset.trials, key=lambda t: t.l_mtc)
+    try:
+        params = comb.parameters(dataset.preset, {k: v for k, v in dataset.fixed_parameters.items()
+                                                  if k in comb.specs()})
+        times = [0.0, dataset.protocol.t_end]
+        steps = simulate_ice(comb, params, trial.l_mtc, dataset.protocol, times=times,
+                             backend="compiled" if comb.compiled else "python",
+                             ).n_steps
+    except MusclebenchError:
+        steps = 5_000
+    except Exception:  # noqa: BLE001 - a broken plugin fails fast in its fit
+        steps = 0
+    return steps * (1 if comb.compiled else 100)
 
 
 def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,

@@ -30,8 +30,10 @@ from ..simulate import ATOL_L, ATOL_X, RTOL, Protocol, kernel_arrays, simulate_i
 
 SWITCHING_MODES = ("per-trial", "shared", "fixed")
 WEIGHTINGS = ("trial", "point")
-#: Step budget of one ICE inside a fit: a trial parameter set beyond it counts as failed.
-FIT_MAX_STEPS = 20_000
+#: Step budget of one ICE inside a fit: a parameter set whose ICE needs more steps counts as a
+#: failed evaluation. Damped built-ins need 100-300 steps; undamped ones near the eccentric
+#: asymptote become stiff (MODEL.md §5) and would otherwise dominate the run time.
+FIT_MAX_STEPS = 5_000
 _GROUP_INDEX = {"ce": 0, "activation": 1, "eccentric": 2, "series": 3}
 
 

@@ -142,3 +142,20 @@ def test_cli_emd(tmp_path, capsys, piglet):
     assert h100["model_on_emd_ms"] == pytest.approx(6.5)
     assert (tmp_path / "out" / "emd.png").exists()
     assert main(["emd", str(tmp_path / "missing")]) != 0
+
+
+def test_load_fit_values_compare_output(tmp_path):
+    # the layout of `musclebench compare --output DIR`: ranking.json with fits by combination
+    out = tmp_path / "cmp"
+    (out / "fits").mkdir(parents=True)
+    fits = {"zajac/haeufle2014/haeufle2014": {"combination": "zajac/haeufle2014/haeufle2014",
+                                              "status": "ok", "values": {"activation.tau": 0.03}},
+            "hatze/haeufle2014/haeufle2014": {"combination": "hatze/haeufle2014/haeufle2014",
+                                              "status": "ok", "values": {"activation.m": 12.0}}}
+    ranking = [{"rank": 1, "combination": "hatze/haeufle2014/haeufle2014", "status": "ok"},
+               {"rank": 2, "combination": "zajac/haeufle2014/haeufle2014", "status": "ok"}]
+    (out / "ranking.json").write_text(json.dumps({"ranking": ranking, "fits": fits}))
+    for p in (out, out / "ranking.json"):
+        fv = load_fit_values(p)
+        assert fv.combination == "hatze/haeufle2014/haeufle2014"
+        assert fv.values == {"activation.m": 12.0}

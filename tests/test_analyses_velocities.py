@@ -55,3 +55,12 @@ def test_cli_table(capsys):
     assert main(["velocities", "--activation", "zajac", "--l-mtc", "0.0578"]) == 0
     out = capsys.readouterr().out
     assert "45.7" in out and "v_max = 0.15 m/s" in out
+
+
+def test_reference_speed_override():
+    comb = combination("hatze", "haeufle2014", "haeufle2014")
+    p = comb.parameters("piglet")
+    a = velocities(comb, p, [0.0578])
+    b = velocities(comb, p, [0.0578], v_ref=0.30)
+    assert b.v_max == 0.30
+    assert b.trials[0]["shortening_pct"] == pytest.approx(a.trials[0]["shortening_pct"] / 2)

@@ -79,12 +79,17 @@ def _combination_name(obj: Any) -> Optional[str]:
 def load_fit_values(path: str | Path) -> FitValues:
     """Read fitted values from a JSON file.
 
-    Accepted layouts (first match wins): a FitResult-like object ``{"values": {...}}``; a
-    comparison ``{"best": {"values": {...}}}`` or ``{"ranking"|"rows"|"results": [{...}, ...]}``
-    (the first entry is taken as the best); or a flat ``{qualified name: value}`` mapping. The
-    combination is read from a ``"combination"`` key next to the values when present.
+    Accepted layouts (first match wins): a FitResult-like object ``{"values": {...}}`` (e.g.
+    ``compare --output DIR``'s ``fits/<combination>.json``); the comparison's
+    ``ranking.json`` (``{"ranking": [...], "fits": {name: FitResult}}``: the best-ranked
+    successful fit), or its directory; ``{"best": {"values": {...}}}`` or
+    ``{"ranking"|"rows"|"results": [{...}, ...]}`` (the first entry with values); or a flat
+    ``{qualified name: value}`` mapping. The combination is read from a ``"combination"`` key
+    next to the values when present.
     """
     path = Path(path)
+    if path.is_dir() and (path / "ranking.json").is_file():
+        path = path / "ranking.json"
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -95,6 +100,20 @@ def load_fit_values(path: str | Path) -> FitValues:
     candidates: list[Any] = []
     if isinstance(doc, Mapping):
         candidates.append(doc)
+        # musclebench compare --output: ranking.json {"ranking": [...], "fits": {name: FitResult}}
+        fits, ranking = doc.get("fits"), doc.get("ranking")
+        if isinstance(fits, Mapping) and fits:
+            best = None
+            if isinstance(ranking, list):
+                for row in ranking:
+                    if isinstance(row, Mapping) and row.get("status", "ok") == "ok" \
+                            and row.get("combination") in fits:
+                        best = row["combination"]
+                        break
+            if best is None:
+                best = next(iter(fits))
+            if isinstance(fits[best], Mapping):
+                candidates.append({"combination": best, **fits[best]})
         for key in ("best", "fit", "result"):
             if isinstance(doc.get(key), Mapping):
                 candidates.append(doc[key])

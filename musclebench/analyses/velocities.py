@@ -95,7 +95,8 @@ class VelocityResult:
 def velocities(combination: Combination, params: ModelParameters, lengths: Sequence[float],
                protocol: Protocol = Protocol(), dt: float = 1e-4,
                trial_ids: Optional[Sequence[str]] = None,
-               protocols: Optional[Sequence[Protocol]] = None) -> VelocityResult:
+               protocols: Optional[Sequence[Protocol]] = None,
+               v_ref: Optional[float] = None) -> VelocityResult:
     """Peak CE shortening during activation and lengthening after switch-off, per ICE.
 
     Parameters
@@ -108,6 +109,9 @@ def velocities(combination: Combination, params: ModelParameters, lengths: Seque
         Shared protocol; ``protocols`` (one per length, e.g. fitted switching times) overrides.
     dt
         Sampling interval of the simulation [s].
+    v_ref
+        Reference speed [m/s] for the percentages instead of ℓ_opt B_rel0/A_rel0 of ``params``
+        (e.g. the literature 0.15 m/s when ``params`` are fitted values).
     """
     from . import trial_label
 
@@ -117,7 +121,9 @@ def velocities(combination: Combination, params: ModelParameters, lengths: Seque
     if protocols is not None and len(protocols) != len(lengths):
         raise MusclebenchError("velocities: one protocol per length expected")
     ids = list(trial_ids) if trial_ids is not None else [trial_label(x) for x in lengths]
-    vmax = float(_v_max(params.ce))
+    if v_ref is not None and not (math.isfinite(v_ref) and v_ref > 0):
+        raise MusclebenchError(f"v_ref = {v_ref} must be a positive speed in m/s")
+    vmax = float(_v_max(params.ce)) if v_ref is None else float(v_ref)
     rows = []
     for j, l in enumerate(lengths):
         prot = protocols[j] if protocols is not None else protocol

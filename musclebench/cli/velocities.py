@@ -25,6 +25,9 @@ def register(subparsers) -> None:
                     "switch-off, per ICE, as % of v_max = l_opt B_rel0 / A_rel0.")
     add_model_options(p)
     p.add_argument("--dt", type=float, default=1e-4, help="sampling interval [s] (default 1e-4)")
+    p.add_argument("--v-max", type=float, default=None, metavar="M/S",
+                   help="reference speed for the percentages (default l_opt B_rel0/A_rel0 of "
+                        "the parameters used, i.e. of the fit with --fit-result)")
     add_output_options(p)
     p.set_defaults(func=run)
 
@@ -49,7 +52,7 @@ def run(args) -> int:
                 protocols.append(Protocol(sw.get("t_on", prot.t_on), sw.get("t_off", prot.t_off),
                                           prot.t_end))
         res = velocities(comb, params, info["lengths"], info["protocol"], dt=args.dt,
-                         trial_ids=ids, protocols=protocols)
+                         trial_ids=ids, protocols=protocols, v_ref=args.v_max)
         results.append(res)
         for r in res.rows():
             r["combination"] = comb.name

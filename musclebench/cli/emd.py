@@ -67,8 +67,9 @@ def run(args) -> int:
     emit_rows(rows, args.format, COLUMNS)
     if args.format == "table":
         emit("EMD [ms] = estimate - nominal (t_on %g s, t_off %g s). onset/fall: model-free "
-             "change points (se: 68 %% profile half-width); calibrated: minus the detection "
-             "delay simulated with %s; model: fitted switching times%s.\n"
+             "change points of force rise/fall (se: 68 %% profile half-width); calibrated: "
+             "wide-window change point minus its detection delay simulated with %s; model: "
+             "fitted switching times%s; lag: onset/fall change point - calibrated switch.\n"
              % (res.protocol.t_on, res.protocol.t_off, res.reference or "(not calibrated)",
                 f" from {source}" if source else " (none given)"))
     return 0

@@ -170,17 +170,22 @@ def test_simulate_missing_length_is_a_usage_error(capsys):
     assert "--l-mtc" in capsys.readouterr().err
 
 
-def test_second_simulate_call_is_fast():
-    """numba caches the compiled kernel on disk: a repeated call does not recompile (which
-    takes > 10 s); the bound is loose because CI machines vary."""
+def test_second_simulate_call_is_fast(tmp_path):
+    """numba caches the compiled kernel on disk: a repeated call loads it instead of compiling
+    (which takes > 10 s). Checked with numba's cache log, plus a loose wall-time bound because
+    CI machines vary (about 1-2 s is typical)."""
     args = ["simulate", "--l-mtc", "0.0615", "--dt", "0.001"]
-    first = run_cli(args)
+    first = run_cli(args + ["-o", str(tmp_path / "a.csv")])
     assert first.returncode == 0, first.stderr
     t0 = time.perf_counter()
-    second = run_cli(args)
+    second = run_cli(args + ["-o", str(tmp_path / "b.csv")], env_extra={"NUMBA_DEBUG_CACHE": "1"})
     wall = time.perf_counter() - t0
-    assert second.returncode == 0 and second.stdout == first.stdout
-    assert wall < 8.0, f"second musclebench simulate took {wall:.2f} s"
+    assert second.returncode == 0, second.stderr
+    log = second.stdout + second.stderr
+    assert "data loaded from" in log and "simulate_kernel" in log
+    assert "data saved to" not in log, "the kernel was recompiled"
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+    assert wall < 20.0, f"second musclebench simulate took {wall:.2f} s"
 
 
 # -- the example third-party plugin package ---------------------------------------------------

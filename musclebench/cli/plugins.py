@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "plugins",
         help="list installed sub-models, their parameters and presets",
-        description=__doc__.split("\n\n")[0] if __doc__ else None,
+        description=("List every installed sub-model with its role, providing package and version, "
+                    "citation and parameters (default, bounds, unit, description), the presets, "
+                    "and plugin problems (as warnings on stderr)."),
     )
     add_format(p, choices=("table", "json"), default="table")
     p.set_defaults(func=run)

@@ -28,7 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "simulate",
         help="simulate one isometric contraction experiment",
-        description=__doc__.split("\n\n")[0] if __doc__ else None,
+        description=("Simulate one isometric contraction experiment (ICE) of one combination and write "
+                    "time, F_MTC, l_CE, v_CE, q, F_CE, F_PEE, F_SEE, F_SDE (SI units, v < 0 "
+                    "shortening) as CSV or JSON."),
     )
     p.add_argument("--activation", default="hatze", metavar="NAME",
                    help="activation sub-model (default hatze)")

@@ -244,8 +244,9 @@ def _detect(time, force, t_on_nom, t_off_nom, sigma, s: DetectorSettings, seed=0
     pre = (t < t_on_nom) & (t >= start_on)
     stim = (t >= t_on_nom) & (t < t_off_nom)
     if pre.sum() < 3 or not stim.any():
-        out["on"] = ChangePoint(None, reason="no pre-stimulus baseline (recording starts "
-                                              "after the rise began)")
+        why = ("recording starts after the stimulus" if not np.any(t < t_on_nom)
+               else f"only {int(pre.sum())} samples before the stimulus")
+        out["on"] = ChangePoint(None, reason=f"no pre-stimulus baseline ({why})")
     else:
         base = float(np.median(f[pre]))
         plateau = float(np.max(f[stim]))
@@ -284,8 +285,9 @@ def _window_start(t: np.ndarray, nominal: float, pre: float, earliest: float) ->
     ``nominal`` (never before ``earliest``)."""
     start = nominal - pre
     before = t[(t < nominal) & (t >= earliest)]
-    if before.size >= 5 and np.sum(before >= start) < 5:
-        start = float(before[-5])
+    k = min(5, before.size)
+    if k and np.sum(before >= start) < k:
+        start = float(before[-k])
     return start
 
 

@@ -267,7 +267,7 @@ class SensitivityResult:
         n = len(self.parameters)
         ncol = min(4, max(n, 1))
         nrow = max(1, math.ceil(n / ncol))
-        fig = Figure(figsize=(3.4 * ncol, 2.5 * nrow), constrained_layout=True)
+        fig = Figure(figsize=(max(3.4 * ncol, 5.0), 2.6 * nrow + 0.4), constrained_layout=True)
         axes = fig.subplots(nrow, ncol, squeeze=False)
         m = self.mask()
         cmap = matplotlib.colormaps["viridis"]
@@ -290,8 +290,8 @@ class SensitivityResult:
 
         mx = self.max_abs()
         order = [self.parameters.index(p) for p in self.ranking()]
-        fig2 = Figure(figsize=(1.0 + 0.7 * len(self.trial_ids), 0.8 + 0.35 * n),
-                      constrained_layout=True)
+        fig2 = Figure(figsize=(max(4.5, 2.5 + 0.7 * len(self.trial_ids)),
+                               max(2.5, 1.0 + 0.35 * n)), constrained_layout=True)
         ax = fig2.subplots()
         data = mx[order]
         im = ax.imshow(np.log10(np.where(data > 0, data, np.nan)), aspect="auto", cmap="magma")

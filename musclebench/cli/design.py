@@ -45,7 +45,6 @@ def register(subparsers) -> None:
 
 
 def _floats(text, name):
-    from ..analyses import parse_lengths
     from ..errors import ParameterError
     try:
         return [float(x) for x in text.split(",") if x.strip()]

@@ -43,8 +43,9 @@ def run(args) -> int:
     from ..analyses.sensitivity import default_parameters, sensitivity
 
     info = _cli.setup(args)
+    combs = _cli.combinations_from(args)
     payloads, all_rows = [], []
-    for comb in _cli.combinations_from(args):
+    for comb in combs:
         params = _cli.parameters_for(comb, info)
         if args.parameters in ("all", "fitted"):
             names = default_parameters(comb, args.parameters)
@@ -58,7 +59,7 @@ def run(args) -> int:
             r["combination"] = comb.name
         all_rows += rows
         payloads.append(res)
-        stem = "sensitivity" if len(_cli.combinations_from(args)) == 1 else \
+        stem = "sensitivity" if len(combs) == 1 else \
             "sensitivity_" + comb.name.replace("/", "_")
         figs = {f"{k}{stem[len('sensitivity'):]}": v for k, v in res.figures().items()} \
             if args.output else {}

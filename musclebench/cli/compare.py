@@ -113,7 +113,10 @@ def run(args) -> int:
         emit(format_table(ranking.rows, cols, floatfmt=".5g"))
         for row in ranking.rows:
             if row["status"] != "ok":
-                emit(f"failed: {row['combination']}: {row['message']}\n")
+                msg = row["message"]
+                if not msg.startswith(row["combination"]):
+                    msg = f"{row['combination']}: {msg}"
+                emit(f"failed: {msg}\n")
         best = ranking.best
         if best:
             emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")

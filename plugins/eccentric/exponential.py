@@ -1,4 +1,5 @@
-"""Exponential eccentric branch with the same continuity, slope ratio S_e and asymptote F_e.
+"""Exponential eccentric branch with the same continuity, slope ratio S_e and asymptote F_e as the
+hyperbola of van Soest & Bobbert (1993); an alternative shape for model comparison.
 
 F_CE = F_max q F_isom [F_e − (F_e − 1) exp(−v/v_e)],
 v_e = q F_isom (F_e − 1) ℓ_opt B_rel / (S_e (q F_isom + A_rel)).
@@ -16,7 +17,7 @@ class Exponential(EccentricBranch):
     Parameters = EccentricParameters
     fitted_by_default = ("S_e", "F_e")
     kernel = ECC_EXPONENTIAL
-    citation = "MODEL.md §3 alternative shape"
+    citation = "alternative to van Soest & Bobbert 1993 with the same S_e, F_e"
     description = "exponential approach to the eccentric asymptote"
 
     def force(self, v, q, fisom, a_rel, b_rel, ce, p):

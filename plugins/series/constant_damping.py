@@ -14,7 +14,7 @@ class ConstantDamping(SEEBase):
     Parameters = ConstantDampingParameters
     fitted_by_default = ("D_SE",)
     kernel = SER_CONSTANT_DAMPED
-    citation = "MODEL.md §4"
+    citation = "linear serial damping (cf. Günther et al. 2007)"
     description = "nonlinear SEE with constant serial damping"
 
     def damping(self, ce, p):

@@ -24,7 +24,7 @@ from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .fit import criteria
 from .fit.optimise import FitResult, fit_problem
-from .fit.problem import FitProblem
+from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, provenance, write_json
 
@@ -43,7 +43,7 @@ class CompareSettings:
     starts: int = 8
     seed: int = 0
     switching: str = "per-trial"
-    window: tuple[float, float] = (0.02, 0.05)
+    window: tuple[float, float] = DEFAULT_WINDOW
     weighting: str = "trial"
     fit: Optional[tuple[str, ...]] = None
     fix: tuple[tuple[str, float], ...] = ()
@@ -199,7 +199,7 @@ def compare(
     starts: int = 8,
     seed: int = 0,
     switching: str = "per-trial",
-    window: tuple[float, float] = (0.02, 0.05),
+    window: tuple[float, float] = DEFAULT_WINDOW,
     weighting: str = "trial",
     fit: Optional[Sequence[str]] = None,
     fix: Optional[Mapping[str, float]] = None,
@@ -258,6 +258,13 @@ def compare(
         unknown = [n for n in fit if n not in known and not n.startswith("switch.")]
         if unknown:
             raise FitError(f"--fit: no combination has parameter(s) {', '.join(unknown)}")
+    if fix:
+        known = set().union(*(c.specs() for c in combos))
+        unknown = [n for n in fix if n not in known]
+        if unknown:  # a misspelt --fix must not be ignored silently
+            raise FitError(f"--fix: no combination has parameter(s) {', '.join(unknown)}")
+        for c in combos:  # out-of-bounds values: one clear error, not every fit failed
+            c.parameters(None, {k: v for k, v in fix.items() if k in c.specs()})
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
     results: dict[str, FitResult] = {}

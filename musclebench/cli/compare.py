@@ -8,6 +8,7 @@ from ..comparison import ROW_COLUMNS, compare
 from ..data.dataset import load_dataset
 from ..errors import MusclebenchError
 from ..executors import default_jobs
+from ..fit.problem import DEFAULT_WINDOW
 from ..model.combination import combinations
 from ..registry import get_registry
 from ._common import emit, emit_rows, format_table, parse_assignments
@@ -37,7 +38,8 @@ def register(sub) -> None:
     p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
                    help="fit switching times per trial (default), shared, or keep them nominal")
     p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
-                   default=(0.02, 0.05), help="switching-time window around nominal [s]")
+                   default=DEFAULT_WINDOW,
+                   help="switching-time window around nominal [s] (default %(default)s)")
     p.add_argument("--weighting", choices=("trial", "point"), default="trial",
                    help="trial: every trial weighs the same (default); point: every point")
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,

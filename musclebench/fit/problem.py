@@ -29,6 +29,10 @@ from ..model.combination import Combination, ModelParameters
 from ..simulate import ATOL_L, ATOL_X, RTOL, Protocol, kernel_arrays, simulate_ice
 
 SWITCHING_MODES = ("per-trial", "shared", "fixed")
+#: Switching times are fitted within [nominal − 50 ms, nominal + 50 ms]. Recorded switch-off
+#: times in particular are unreliable (Rockenfeller et al. 2016); on the measured piglet curves a
+#: −20 ms limit was reached by half of the trials.
+DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
 #: Step budget of one ICE inside a fit: a parameter set whose ICE needs more steps counts as a
 #: failed evaluation. Damped built-ins need 100-300 steps; undamped ones near the eccentric
@@ -79,7 +83,7 @@ class FitProblem:
 
     def __init__(self, dataset, combination: Combination, fit: Optional[Sequence[str]] = None,
                  fix: Optional[Mapping[str, float]] = None, switching: str = "per-trial",
-                 window: tuple[float, float] = (0.02, 0.05), weighting: str = "trial"):
+                 window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial"):
         if switching not in SWITCHING_MODES:
             raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
         if weighting not in WEIGHTINGS:

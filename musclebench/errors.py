@@ -53,7 +53,7 @@ class SimulationError(MusclebenchError):
 
 
 class IllPosedStateError(SimulationError):
-    """No finite CE velocity balances the forces (MODEL.md §5, undamped case).
+    """No finite CE velocity balances the forces (docs/model.md §5, undamped case).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Literature parameter presets (values from MODEL.md §7).
+"""Literature parameter presets (values from docs/model.md §7).
 
 Sources: Günther, Schmitt & Wank (2007) Biol Cybern 97:63 and Kleinbach et al. (2017) Biomed Eng
 Online 16:109 (piglet); Haeufle et al. (2014) J Biomech 47:1531 (elbow); Kistemaker et al. (2006)

@@ -1,4 +1,4 @@
-"""Analyses built on the simulator (MODEL.md §8 and issue 5).
+"""Analyses built on the simulator (docs/model.md §8 and issue 5).
 
 - :mod:`~musclebench.analyses.sensitivity`: relative local sensitivities S_p(t) of F_MTC.
 - :mod:`~musclebench.analyses.emd`: electromechanical delay from force alone and from fits.
@@ -19,10 +19,10 @@ from typing import Any, Mapping, Optional, Sequence
 
 from ..errors import MusclebenchError, ParameterError
 
-#: MTC lengths [m] of the eight piglet ICEs (MODEL.md §7).
+#: MTC lengths [m] of the eight piglet ICEs (docs/model.md §7).
 PIGLET_LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
 
-#: The combination of the paper's reference results (MODEL.md §8).
+#: The combination of the paper's reference results (docs/model.md §8).
 DEFAULT_COMBINATION = ("hatze", "haeufle2014", "haeufle2014")
 
 __all__ = ["PIGLET_LENGTHS", "DEFAULT_COMBINATION", "FitValues", "load_fit_values",

@@ -1,4 +1,4 @@
-"""Relative local sensitivities of the MTC force (Rockenfeller et al. 2016, MODEL.md §8).
+"""Relative local sensitivities of the MTC force (Rockenfeller et al. 2016, docs/model.md §8).
 
 S_p(t) = (∂F_MTC/∂p)(t) · p / F_MTC(t), by central differences with the relative step
 ``rel_step`` (default ±0.1 %), checked against a second evaluation with half the step (±0.05 %):

@@ -1,4 +1,4 @@
-"""Peak CE velocities of isometric contractions as % of v_max (MODEL.md §8).
+"""Peak CE velocities of isometric contractions as % of v_max (docs/model.md §8).
 
 For each ICE: the peak shortening speed max(−v_CE) while stimulated (t_on ≤ t < t_off) and the
 peak lengthening speed max(v_CE) after switch-off (t ≥ t_off), both as a percentage of the

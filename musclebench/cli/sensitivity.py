@@ -1,4 +1,4 @@
-"""``musclebench sensitivity``: relative local sensitivities S_p(t) of F_MTC (MODEL.md §8).
+"""``musclebench sensitivity``: relative local sensitivities S_p(t) of F_MTC (docs/model.md §8).
 
 Examples
 --------

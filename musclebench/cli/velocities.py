@@ -1,4 +1,4 @@
-"""``musclebench velocities``: peak CE velocities of the ICEs as % of v_max (MODEL.md §8).
+"""``musclebench velocities``: peak CE velocities of the ICEs as % of v_max (docs/model.md §8).
 
 Examples
 --------

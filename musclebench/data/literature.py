@@ -9,7 +9,7 @@ from __future__ import annotations
 PIGLET_L_REF = 0.0615
 #: Relative lengths (× 100) of the eight measured ICEs, as in the digitised file names.
 PIGLET_SUFFIXES = ("085", "088", "091", "094", "100", "103", "108", "110")
-#: MTC lengths simulated by Kleinbach et al. (MODEL.md §7) [m], in the order above.
+#: MTC lengths simulated by Kleinbach et al. (docs/model.md §7) [m], in the order above.
 PIGLET_SIM_LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
 #: Nominal stimulation protocol [s].
 PIGLET_PROTOCOL = {"t_on": 0.1, "t_off": 1.1, "t_end": 1.5}

@@ -124,7 +124,7 @@ def synthetic_dataset(
 def piglet_synthetic(seed: int = PIGLET_SEED) -> Dataset:
     """The embedded default: synthetic piglet ICEs (hatze/haeufle2014/haeufle2014, preset piglet).
 
-    Eight MTC lengths of MODEL.md §7 (52.3 … 67.7 mm), nominal protocol 0.1/1.1/1.5 s, 1 kHz,
+    Eight MTC lengths of docs/model.md §7 (52.3 … 67.7 mm), nominal protocol 0.1/1.1/1.5 s, 1 kHz,
     noise sd 0.05 N, electro-mechanical delays of +3…+8 ms (on) and +2…+10 ms (off).
     """
     lengths = dict(zip((f"h{s}" for s in PIGLET_SUFFIXES), PIGLET_SIM_LENGTHS))

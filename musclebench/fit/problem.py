@@ -36,7 +36,7 @@ DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
 #: Step budget of one ICE inside a fit: a parameter set whose ICE needs more steps counts as a
 #: failed evaluation. Damped built-ins need 100-300 steps; undamped ones near the eccentric
-#: asymptote become stiff (MODEL.md §5) and would otherwise dominate the run time.
+#: asymptote become stiff (docs/model.md §5) and would otherwise dominate the run time.
 FIT_MAX_STEPS = 5_000
 _GROUP_INDEX = {"ce": 0, "activation": 1, "eccentric": 2, "series": 3}
 

@@ -1,4 +1,4 @@
-"""Element laws of the core model (MODEL.md §2) and the serial elastic element (§4).
+"""Element laws of the core model (docs/model.md §2) and the serial elastic element (§4).
 
 References: Haeufle et al. (2014) J Biomech 47:1531; Günther et al. (2007) Biol Cybern 97:63;
 van Soest & Bobbert (1993) J Biomech 26:1. All functions work on floats and on numpy arrays.
@@ -52,7 +52,7 @@ def f_pee(l_ce, ce: CEParameters):
 
 
 def hill_constants(l_ce: float, q: float, ce: CEParameters) -> tuple[float, float]:
-    """Concentric Hill constants (A_rel, B_rel) modified by activity and length (MODEL.md §2)."""
+    """Concentric Hill constants (A_rel, B_rel) modified by activity and length (docs/model.md §2)."""
     l_a = 1.0 if l_ce < ce.l_opt else f_isom(l_ce, ce)
     a_rel = l_a * ce.A_rel0 * (1.0 + 3.0 * q) / 4.0
     b_rel = ce.B_rel0 * (3.0 + 4.0 * q) / 7.0
@@ -72,7 +72,7 @@ def v_max(ce: CEParameters) -> float:
 
 
 def see_force(l_see, l_see0: float, du_nll: float, du_l: float, df_see0: float):
-    """Serial elastic force [N]: zero when slack, power law up to ℓ_nll, then linear (MODEL.md §4)."""
+    """Serial elastic force [N]: zero when slack, power law up to ℓ_nll, then linear (docs/model.md §4)."""
     l_see = np.asarray(l_see, dtype=float)
     l_nll = (1.0 + du_nll) * l_see0
     nu = du_nll / du_l

@@ -1,4 +1,4 @@
-"""CE velocity from the force equilibrium F_SEE + F_SDE − F_CE − F_PEE = 0 (MODEL.md §5).
+"""CE velocity from the force equilibrium F_SEE + F_SDE − F_CE − F_PEE = 0 (docs/model.md §5).
 
 This is the plain-Python reference used for any combination (and the only path for plugins
 without a compiled kernel). It uses the closed forms when the eccentric branch is a hyperbola and

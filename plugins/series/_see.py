@@ -1,4 +1,4 @@
-"""The serial elastic element shared by the built-in series sub-models (MODEL.md §4)."""
+"""The serial elastic element shared by the built-in series sub-models (docs/model.md §4)."""
 from musclebench import ParameterSet, SeriesElement, param
 from musclebench.model.elements import see_force
 

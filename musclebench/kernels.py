@@ -252,6 +252,11 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s):
 
 @njit(cache=True)
 def _rhs(ak, ek, sk, l, x, sigma, lmtc, c, a, e, s):
+    if not l > 0.0:
+        # A trial stage at l_CE <= 0 is not physical (F_isom underflows to 0 there and the
+        # eccentric hyperbola degenerates, B_rel,e = 0): reject the step, as for a stage
+        # beyond the eccentric asymptote.
+        return 0.0, 0.0, False
     q = _activity(ak, x, l, c, a)
     v, fce, fpee, fsee, fsde, ok = _velocity(ek, sk, l, q, lmtc, c, e, s)
     return v, _act_deriv(ak, x, sigma, a), ok

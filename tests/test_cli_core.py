@@ -39,7 +39,8 @@ def test_plugins_json(capsys):
     out, err = capsys.readouterr()
     data = json.loads(out)
     subs = {(s["role"], s["name"]): s for s in data["submodels"]}
-    assert len(subs) == 7
+    builtin = {k for k, v in subs.items() if v["package"] == "musclebench"}
+    assert len(builtin) == 7
     hatze = subs[("activation", "hatze")]
     assert hatze["package"] == "musclebench" and hatze["version"] == "0.1.0"
     assert "Hatze 1977" in hatze["citation"] and hatze["compiled"] is True
@@ -219,7 +220,7 @@ def test_example_plugin_found_listed_and_simulates(example_target):
     assert asym["version"] == "0.1.0" and asym["plugin"] == "asymmetric"
     assert asym["compiled"] is False
     assert {p["name"] for p in asym["parameters"]} == {"q0", "tau_act", "tau_deact"}
-    assert len(subs) == 8
+    assert sum(s["package"] == "musclebench" for s in subs.values()) == 7
 
     proc = run_cli(["simulate", "--activation", "asymmetric", "--l-mtc", "0.0615",
                     "--dt", "0.005", "--backend", "python",

@@ -49,20 +49,28 @@ def _problems_of(reg, plugin):
     return [p.message for p in reg.problems if p.plugin == plugin]
 
 
+def _builtin_view(reg) -> dict[str, list[str]]:
+    """Sub-models provided by musclebench itself (other installed plugins may add more)."""
+    return {r: [n for n in d if reg.providers[(r, n)].package == "musclebench"]
+            for r, d in reg.submodels.items()}
+
+
 def test_builtins_found_through_entry_points(registry):
-    assert {r: list(d) for r, d in registry.submodels.items()} == BUILTIN
+    assert _builtin_view(registry) == BUILTIN
     assert registry.problems == []
     names = {ep.name for ep in md.entry_points(group=ENTRY_POINT_GROUP)}
     assert {"hatze", "zajac", "undamped", "presets"} <= names
-    for key, prov in registry.providers.items():
-        assert prov.package == "musclebench" and prov.version == mb.__version__, key
+    for role, names in BUILTIN.items():
+        for name in names:
+            prov = registry.providers[(role, name)]
+            assert prov.package == "musclebench" and prov.version == mb.__version__
 
 
 def test_twelve_builtin_combinations(registry):
-    names = sorted(c.name for c in combinations(registry))
+    names = sorted(c.name for c in combinations(registry, *BUILTIN.values()))
     assert len(names) == 12 == len(set(names))
     assert "hatze/haeufle2014/haeufle2014" in names and "zajac/exponential/undamped" in names
-    assert all(c.compiled for c in combinations(registry))
+    assert all(c.compiled for c in combinations(registry, *BUILTIN.values()))
 
 
 def test_presets_present(registry):
@@ -102,7 +110,7 @@ def test_plugin_failing_to_import_is_reported(monkeypatch):
     reg = build_registry()
     msgs = _problems_of(reg, "broken-import")
     assert len(msgs) == 1 and "failed to import" in msgs[0] and "no_such_module_xyz" in msgs[0]
-    assert {r: list(d) for r, d in reg.submodels.items()} == BUILTIN
+    assert _builtin_view(reg) == BUILTIN
 
 
 def test_broken_plugins_are_skipped_and_named():
@@ -152,10 +160,11 @@ def test_broken_plugins_are_skipped_and_named():
     assert "not a Preset" in " ".join(_problems_of(reg, "mb_test_bad_preset"))
     assert _problems_of(reg, "mb_test_good") == []
     # the rest still load: the built-ins, the good plugin, the original hatze
-    assert set(reg.submodels["activation"]) == {"hatze", "zajac", "test-good"}
+    assert {"hatze", "zajac", "test-good"} <= set(reg.submodels["activation"])
     assert type(reg.submodels["activation"]["hatze"]).__name__ == "Hatze"
     assert reg.providers[("activation", "test-good")].plugin == "mb_test_good"
-    assert len(list(combinations(reg))) == 18
+    acts = ["hatze", "zajac", "test-good"]
+    assert len(list(combinations(reg, acts, *list(BUILTIN.values())[1:]))) == 18
     assert {"piglet", "elbow", "cat-soleus"} <= set(reg.presets)
 
 
@@ -220,4 +229,4 @@ def test_extra_plugin_already_loaded_through_entry_point_is_not_a_problem():
 
     reg = build_registry(extra_plugins=[hatze_module])
     assert reg.problems == []
-    assert set(reg.submodels["activation"]) == {"hatze", "zajac"}
+    assert _builtin_view(reg) == BUILTIN

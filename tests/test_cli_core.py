@@ -139,7 +139,7 @@ def test_simulate_set_and_backends(capsys):
     (["--t-end", "1.0"], ["t_end", "1.0", "t_off"]),
     (["--dt", "0"], ["dt", "positive"]),
     (["--dt", "-0.001"], ["dt", "positive"]),
-    (["--activation", "nope"], ["activation", "'nope'", "hatze, zajac"]),
+    (["--activation", "nope"], ["activation", "'nope'", "hatze", "zajac"]),
     (["--series", "nope"], ["series", "'nope'", "undamped"]),
     (["--preset", "nope"], ["preset", "'nope'", "piglet"]),
     (["--l-mtc", "0.04"], ["l_MTC", "0.04", "slack", "0.045"]),

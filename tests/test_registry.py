@@ -90,7 +90,7 @@ def test_presets_present(registry):
 
 
 def test_unknown_names_list_choices(registry):
-    with pytest.raises(mb.PluginError, match="available: hatze, zajac"):
+    with pytest.raises(mb.PluginError, match="available: .*hatze, zajac"):
         registry.get("activation", "nope")
     with pytest.raises(mb.PluginError, match="piglet"):
         registry.preset("nope")

@@ -1,0 +1,47 @@
+"""A comparison on the measured piglet ICEs of Günther et al. (2007), imported from ../shared.
+
+The digitised curves carry no licence, so they are never copied into the project: the test
+imports them into a temporary directory (skipped if ../shared is absent). Reduced setting: all 12
+built-in combinations with one start (about 10-20 s of CPU; 575 points). The full default
+comparison is in docs/fitting.md.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+import musclebench as mb
+from musclebench.comparison import compare
+
+from conftest import run_cli
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SOURCE = SHARED / "research-data" / "guenther2007-piglet" / "isometric"
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    if not SOURCE.is_dir():
+        pytest.skip(f"measured piglet curves not available at {SOURCE}")
+    dest = tmp_path_factory.mktemp("measured") / "guenther2007"
+    proc = run_cli(["datasets", "import-digitized", str(SOURCE), str(dest)], timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return mb.load_dataset(dest)
+
+
+def test_measured_comparison(measured):
+    assert not measured.synthetic and len(measured.trials) == 8
+    ranking = compare(measured, starts=1, jobs=2)
+    assert len(ranking.rows) == 12
+    for row in ranking.rows:
+        assert row["status"] in ("ok", "failed"), row
+        if row["status"] == "ok":
+            assert math.isfinite(row["aic"]) and row["message"] == ""
+        else:
+            assert row["message"], row
+    ok = [r for r in ranking.rows if r["status"] == "ok"]
+    assert ok, ranking.rows
+    assert min(r["rmse_N"] for r in ok) < 1.5
+    assert ranking.best.combination == ok[0]["combination"]

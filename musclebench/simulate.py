@@ -247,8 +247,10 @@ def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
         try:
             v = solve_velocity(yy[0], q, l_mtc, comb, params).v
         except NoEquilibrium:
+            # NaN makes the solver reject this trial stage and retry with a smaller step, as
+            # the compiled kernel does; only an accepted state without equilibrium is ill-posed.
             failure.append((time, yy.copy()))
-            raise
+            return np.full(yy.size, np.nan)
         return np.concatenate([[v], comb.activation.derivative(yy[1:], sigma, yy[0], ce, act)])
 
     bounds = [0.0, protocol.t_on, protocol.t_off, protocol.t_end]
@@ -260,13 +262,12 @@ def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
             continue
         sigma = 1.0 if seg == 1 else 0.0
         mask = (t > t0) & (t <= t1)
-        try:
-            sol = solve_ivp(rhs, (t0, t1), y, method="RK45", rtol=rtol, atol=atol,
-                            dense_output=True, args=(sigma,), first_step=1e-5)
-        except NoEquilibrium:
-            tf, yf = failure[-1]
+        sol = solve_ivp(rhs, (t0, t1), y, method="RK45", rtol=rtol, atol=atol,
+                        dense_output=True, args=(sigma,), first_step=1e-5)
+        if sol.status != 0 and failure:
+            tf, yf = float(sol.t[-1]), sol.y[:, -1]
             raise _ill_posed(comb, tf, yf[0], comb.activation.activity(yf[1:], yf[0], ce, act),
-                             params, l_mtc) from None
+                             params, l_mtc)
         if sol.status != 0:
             raise SimulationError(f"{comb.name}: integrator failed in [{t0}, {t1}] s: {sol.message}")
         nsteps += sol.t.size - 1

@@ -8,6 +8,8 @@
 """
 from __future__ import annotations
 
+import contextlib
+import signal
 import time
 
 import numpy as np
@@ -217,6 +219,30 @@ def test_backends_agree_on_switch_off_grid():
 
 
 # -- the undamped series element -------------------------------------------------------------
+class Hang(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def deadline(seconds: int):
+    """Fail instead of hanging: SIGALRM interrupts Python code (the Python backend) after
+    ``seconds``; the compiled kernel has its own step budget."""
+    if not hasattr(signal, "SIGALRM"):
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Hang(f"simulation did not finish within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, handler)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
 ILL_POSED_SET = {"ce.F_PEE": 0.0, "ce.dW_des": 0.1}
 
 
@@ -227,7 +253,7 @@ def test_ill_posed_undamped_raises_with_time_and_state(backend):
     comb = mb.combination("hatze", "haeufle2014", "undamped")
     p = comb.parameters("piglet", ILL_POSED_SET)
     t0 = time.perf_counter()
-    with pytest.raises(IllPosedStateError) as info:
+    with pytest.raises(IllPosedStateError) as info, deadline(30):
         simulate_ice(comb, p, 0.0677, backend=backend)
     assert time.perf_counter() - t0 < 10.0
     err = info.value

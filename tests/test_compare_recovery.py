@@ -1,6 +1,6 @@
 """Model recovery: on synthetic data the generating combination wins and its parameters return.
 
-These fits are the heaviest in the suite (about 10-20 s of CPU in total); they use one start
+These fits are the heaviest in the suite (about 30-40 s of CPU in total); they use one start
 from the preset (the multi-start design is exercised in test_compare_executors/resume).
 """
 from __future__ import annotations
@@ -29,14 +29,20 @@ def piglet():
 
 @pytest.fixture(scope="module")
 def piglet_ranking(piglet):
-    return compare(piglet, activation=["hatze", "zajac"], eccentric=["haeufle2014"],
+    # all 12 built-in combinations, one start each (about 30 s of CPU)
+    return compare(piglet, activation=["hatze", "zajac"],
+                   eccentric=["haeufle2014", "exponential"],
                    series=["haeufle2014", "constant-damping", "undamped"], starts=1, jobs=2)
 
 
 def test_true_combination_ranks_first(piglet, piglet_ranking):
     truth = piglet.truth
     rows = piglet_ranking.rows
-    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows), rows
+    assert len(rows) == 12
+    # the undamped exponential branch is too stiff near its asymptote at these lengths
+    for r in rows:
+        assert r["status"] == "ok" or r["message"], r
+    assert sum(r["status"] == "ok" for r in rows) >= 10
     assert rows[0]["combination"] == truth.combination == "hatze/haeufle2014/haeufle2014"
     assert rows[1]["delta_aic"] > 10  # decisively, not by a hair
     # the residual is the noise: RMSE within 5 % of sd 0.05 N

@@ -11,7 +11,9 @@ equilibrium (MODEL.md §5): closed forms for hyperbolic branches, a bracketed Ne
 the exponential branch with damping.
 
 Compiled code is cached on disk by numba (``cache=True``), so only the first call in a fresh
-environment pays for compilation.
+environment pays for compilation (about 10 s). The element laws and the velocity solve are
+inlined into the right-hand side (``inline="always"``): numba's call overhead otherwise
+dominated, and inlining halves the time per ICE (benchmarks/README.md).
 """
 from __future__ import annotations
 
@@ -65,7 +67,7 @@ _P = np.array([
 ])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pw(x, n):
     """x**n for x >= 0, with the common exponents of the presets done without ``pow``."""
     if n == 2.0:
@@ -82,7 +84,7 @@ def _pw(x, n):
     return x ** n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fisom(l, c):
     x = l / c[_LOPT] - 1.0
     if x >= 0.0:
@@ -90,7 +92,7 @@ def _fisom(l, c):
     return math.exp(-_pw(abs(x / c[_DWA]), c[_NUA]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fpee(l, c):
     l0 = c[_LP0] * c[_LOPT]
     if l <= l0:
@@ -99,7 +101,7 @@ def _fpee(l, c):
     return k * _pw(l - l0, c[_NUP])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fsee(lsee, s):
     l0 = s[0]
     if lsee <= l0:
@@ -111,7 +113,7 @@ def _fsee(lsee, s):
     return s[3] + s[3] / (s[2] * l0) * (lsee - lnll)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _activity(ak, x, l, c, a):
     if ak == ACT_HATZE:
         rel = l / c[_LOPT]
@@ -121,7 +123,7 @@ def _activity(ak, x, l, c, a):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _act_deriv(ak, x, sigma, a):
     if ak == ACT_HATZE:
         return a[0] * (sigma - x)
@@ -129,14 +131,14 @@ def _act_deriv(ak, x, sigma, a):
     return (sigma - sigma * (1.0 - a[2]) * dq - a[2] * dq) / a[1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _act_initial(ak, a):
     if ak == ACT_HATZE:
         return 0.0
     return a[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _damping(sk, s, c):
     if sk == SER_UNDAMPED:
         return 0.0, 1.0
@@ -146,7 +148,7 @@ def _damping(sk, s, c):
     return dmax, s[5]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R):
     """CE velocity on a Hill hyperbola (A, B) balancing SEE+SDE; sign -1 concentric, +1 eccentric.
     Returns (v, ok)."""
@@ -175,15 +177,16 @@ def _hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R):
     return (-c1 + sign * sq) / (2.0 * c2), True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _exp_force(v, qf, fe, ve, fmax):
     ex = math.exp(-v / ve)
     return fmax * qf * (fe - (fe - 1.0) * ex), fmax * qf * (fe - 1.0) / ve * ex
 
 
-@njit(cache=True)
-def _velocity(ek, sk, l, q, lmtc, c, e, s):
-    """Solve the force equilibrium for v_CE (v_MTC = 0).
+@njit(cache=True, inline="always")
+def _velocity(ek, sk, l, q, lmtc, c, e, s, guess):
+    """Solve the force equilibrium for v_CE (v_MTC = 0); ``guess`` (a nearby velocity, or 0)
+    starts the Newton iteration of the exponential branch.
     Returns v, F_CE, F_PEE, F_SEE, F_SDE, ok."""
     fmax = c[_FMAX]
     lopt = c[_LOPT]
@@ -222,9 +225,12 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s):
             # Newton from the hyperbolic branch with the same S_e and F_e (usually 2-4 steps).
             Ae = -Fe * qf
             Be = qf * (1.0 - Fe) / (qf + A) * B / Se
-            v, ok_guess = _hyperbola_root(Ae, Be, 1.0, qf, fsee, fpee, fmax, lopt, dmax, R)
-            if not ok_guess or not v > 0.0:
-                v = ve
+            if guess > 0.0:
+                v = guess
+            else:
+                v, ok_guess = _hyperbola_root(Ae, Be, 1.0, qf, fsee, fpee, fmax, lopt, dmax, R)
+                if not ok_guess or not v > 0.0:
+                    v = ve
             lo = 0.0
             hi = math.inf
             for _ in range(200):
@@ -251,14 +257,14 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s):
 
 
 @njit(cache=True)
-def _rhs(ak, ek, sk, l, x, sigma, lmtc, c, a, e, s):
+def _rhs(ak, ek, sk, l, x, sigma, lmtc, c, a, e, s, guess):
     if not l > 0.0:
         # A trial stage at l_CE <= 0 is not physical (F_isom underflows to 0 there and the
         # eccentric hyperbola degenerates, B_rel,e = 0): reject the step, as for a stage
         # beyond the eccentric asymptote.
         return 0.0, 0.0, False
     q = _activity(ak, x, l, c, a)
-    v, fce, fpee, fsee, fsde, ok = _velocity(ek, sk, l, q, lmtc, c, e, s)
+    v, fce, fpee, fsee, fsde, ok = _velocity(ek, sk, l, q, lmtc, c, e, s, guess)
     return v, _act_deriv(ak, x, sigma, a), ok
 
 
@@ -316,7 +322,7 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
             continue
         sigma = 1.0 if seg == 1 else 0.0
         t = t0
-        v0, dx0, ok = _rhs(ak, ek, sk, l, x, sigma, lmtc, c, a, e, s)
+        v0, dx0, ok = _rhs(ak, ek, sk, l, x, sigma, lmtc, c, a, e, s, 0.0)
         if not ok:
             return ILL_POSED, t, l, _activity(ak, x, l, c, a), n_steps
         K[0, 0] = v0
@@ -333,7 +339,8 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
                 for r in range(st):
                     dl += _A[st, r] * K[r, 0]
                     dx += _A[st, r] * K[r, 1]
-                kv, kx, ok = _rhs(ak, ek, sk, l + h * dl, x + h * dx, sigma, lmtc, c, a, e, s)
+                kv, kx, ok = _rhs(ak, ek, sk, l + h * dl, x + h * dx, sigma, lmtc, c, a, e, s,
+                                  K[0, 0])
                 if not ok:
                     failed = True
                     break
@@ -347,7 +354,7 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
                     dx += _B[r] * K[r, 1]
                 ln = l + h * dl
                 xn = x + h * dx
-                kv, kx, ok = _rhs(ak, ek, sk, ln, xn, sigma, lmtc, c, a, e, s)
+                kv, kx, ok = _rhs(ak, ek, sk, ln, xn, sigma, lmtc, c, a, e, s, K[0, 0])
                 if not ok:
                     failed = True
             if failed:
@@ -401,9 +408,10 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
         ls[j] = l
         xs[j] = x
         j += 1
+    v = 0.0
     for i in range(n):
         q = _activity(ak, xs[i], ls[i], c, a)
-        v, fce, fpee, fsee, fsde, ok = _velocity(ek, sk, ls[i], q, lmtc, c, e, s)
+        v, fce, fpee, fsee, fsde, ok = _velocity(ek, sk, ls[i], q, lmtc, c, e, s, v)
         if not ok:
             return ILL_POSED, times[i], ls[i], q, n_steps
         out[0, i] = fsee + fsde

@@ -4,7 +4,7 @@
 stimulation (σ = 1 on [t_on, t_off)), piecewise so that no step crosses a switching time, and
 returns every output at the requested sample times. Combinations whose three sub-models have a
 compiled kernel run in :mod:`musclebench.kernels`; any other runs the same equations in plain
-Python (:mod:`musclebench.model.equilibrium` with ``scipy.integrate.solve_ivp``).
+Python (:mod:`musclebench.model.equilibrium` with scipy's ``RK45`` stepped by hand).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import RK45
 from scipy.optimize import brentq
 
 from . import kernels
@@ -111,11 +111,8 @@ def _check_times(times: np.ndarray, protocol: Protocol) -> np.ndarray:
 
 
 def kernel_arrays(params: ModelParameters) -> tuple[np.ndarray, ...]:
-    """Parameter vectors in field order, as the compiled kernel reads them."""
-    return tuple(
-        np.array(list(params.group(g).model_dump().values()), dtype=float)
-        for g in ("ce", "activation", "eccentric", "series")
-    )
+    """Parameter vectors in field order, as the compiled kernel reads them (cached)."""
+    return params.vectors
 
 
 def simulate_ice(
@@ -146,7 +143,7 @@ def simulate_ice(
     backend
         ``"auto"`` (compiled when available), ``"compiled"`` or ``"python"``.
     max_steps
-        Step budget of the compiled integrator; exceeding it raises :class:`SimulationError`.
+        Step budget of the integrator; exceeding it raises :class:`SimulationError`.
 
     Raises
     ------
@@ -171,7 +168,7 @@ def simulate_ice(
             raise SimulationError(f"{combination.name} has no compiled kernel")
         return _simulate_compiled(combination, params, float(l_mtc), protocol, t, rtol, max_steps)
     if backend == "python":
-        return _simulate_python(combination, params, float(l_mtc), protocol, t, rtol)
+        return _simulate_python(combination, params, float(l_mtc), protocol, t, rtol, max_steps)
     raise ValueError(f"unknown backend {backend!r}")
 
 
@@ -233,7 +230,11 @@ def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> 
     return brentq(h, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500)
 
 
-def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
+class _NoStep(Exception):
+    """A failed stage so close to the accepted state that no smaller step can help."""
+
+
+def _simulate_python(comb, params, l_mtc, protocol, t, rtol, max_steps) -> ICEResult:
     ce, act = params.ce, params.activation
     nx = len(comb.activation.state_names)
     y = np.concatenate([[initial_length(comb, params, l_mtc)],
@@ -241,6 +242,7 @@ def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
     ys = np.empty((t.size, 1 + nx))
     ys[t <= 0.0] = y
     failure: list[tuple[float, np.ndarray]] = []
+    accepted = [0.0]
 
     def rhs(time, yy, sigma):
         q = comb.activation.activity(yy[1:], yy[0], ce, act)
@@ -248,8 +250,11 @@ def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
             v = solve_velocity(yy[0], q, l_mtc, comb, params).v
         except NoEquilibrium:
             # NaN makes the solver reject this trial stage and retry with a smaller step, as
-            # the compiled kernel does; only an accepted state without equilibrium is ill-posed.
+            # the compiled kernel does; only an accepted state without equilibrium is ill-posed:
+            # that is a failed stage less than 1e-12 s after the last accepted time.
             failure.append((time, yy.copy()))
+            if time - accepted[0] < 1e-12:
+                raise _NoStep from None
             return np.full(yy.size, np.nan)
         return np.concatenate([[v], comb.activation.derivative(yy[1:], sigma, yy[0], ce, act)])
 
@@ -261,19 +266,46 @@ def _simulate_python(comb, params, l_mtc, protocol, t, rtol) -> ICEResult:
         if t1 <= t0:
             continue
         sigma = 1.0 if seg == 1 else 0.0
-        mask = (t > t0) & (t <= t1)
-        sol = solve_ivp(rhs, (t0, t1), y, method="RK45", rtol=rtol, atol=atol,
-                        dense_output=True, args=(sigma,), first_step=1e-5)
-        if sol.status != 0 and failure:
-            tf, yf = float(sol.t[-1]), sol.y[:, -1]
-            raise _ill_posed(comb, tf, yf[0], comb.activation.activity(yf[1:], yf[0], ce, act),
-                             params, l_mtc)
-        if sol.status != 0:
-            raise SimulationError(f"{comb.name}: integrator failed in [{t0}, {t1}] s: {sol.message}")
-        nsteps += sol.t.size - 1
-        if mask.any():
-            ys[mask] = sol.sol(t[mask]).T
-        y = sol.y[:, -1]
+        # The solver is stepped by hand, as in the kernel: a step below 1e-12 s after a failed
+        # stage means the accepted state itself has no equilibrium, and a step budget bounds
+        # stiff cases.
+        accepted[0] = t0
+        try:
+            solver = RK45(lambda tt, yy: rhs(tt, yy, sigma), t0, y, t1, rtol=rtol, atol=atol,
+                          first_step=min(1e-5, t1 - t0))
+        except _NoStep:
+            raise _ill_posed(comb, t0, y[0], comb.activation.activity(y[1:], y[0], ce, act),
+                             params, l_mtc) from None
+        j0 = np.searchsorted(t, t0, side="right")
+        while solver.status == "running":
+            failure.clear()
+            t_prev = accepted[0] = solver.t
+            try:
+                message = solver.step()
+            except _NoStep:
+                message = "no equilibrium at the accepted state"
+                solver.status = "failed"
+            if solver.status == "failed":
+                if failure:
+                    yf = solver.y
+                    raise _ill_posed(comb, float(solver.t), yf[0],
+                                     comb.activation.activity(yf[1:], yf[0], ce, act),
+                                     params, l_mtc)
+                raise SimulationError(
+                    f"{comb.name}: integrator failed at t = {solver.t:.6g} s: {message}")
+            if solver.t == t_prev:
+                continue
+            nsteps += 1
+            if nsteps > max_steps:
+                raise SimulationError(
+                    f"{comb.name}: more than {max_steps} integrator steps by t = {solver.t:.6g}"
+                    " s: the ICE is stiff here (undamped series element close to the "
+                    "eccentric asymptote)")
+            j1 = np.searchsorted(t, solver.t, side="right")
+            if j1 > j0:
+                ys[j0:j1] = solver.dense_output()(t[j0:j1]).T
+                j0 = j1
+        y = solver.y
     cols = {c: np.empty(t.size) for c in COLUMNS}
     for i in range(t.size):
         l, x = ys[i, 0], ys[i, 1:]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Iterator, Mapping, Optional
 
 from ..errors import ParameterError
@@ -112,6 +113,19 @@ class ModelParameters:
 
     def group(self, g: str) -> ParameterSet:
         return getattr(self, g)
+
+    @cached_property
+    def vectors(self) -> tuple:
+        """Read-only float arrays of the ce, activation, eccentric and series values in field
+        order (the layout the compiled kernel reads)."""
+        import numpy as np
+
+        out = []
+        for g in ("ce", "activation", "eccentric", "series"):
+            a = np.array(list(self.group(g).model_dump().values()), dtype=float)
+            a.flags.writeable = False
+            out.append(a)
+        return tuple(out)
 
     def flat(self) -> dict[str, float]:
         """``{qualified name: value}`` for every parameter."""

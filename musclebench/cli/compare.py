@@ -4,14 +4,11 @@ from __future__ import annotations
 import sys
 import time
 
-from ..comparison import ROW_COLUMNS, compare
-from ..data.dataset import load_dataset
 from ..errors import MusclebenchError
-from ..executors import default_jobs
-from ..fit.problem import DEFAULT_WINDOW
-from ..model.combination import combinations
-from ..registry import get_registry
-from ._common import emit, emit_rows, format_table, parse_assignments
+from ._common import emit, format_table, parse_assignments
+
+# The heavy modules (lmfit, scipy.stats, numba) are imported in run(), so that other commands
+# and --help do not pay for them.
 
 DEFAULT_STARTS = 4
 
@@ -38,8 +35,7 @@ def register(sub) -> None:
     p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
                    help="fit switching times per trial (default), shared, or keep them nominal")
     p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
-                   default=DEFAULT_WINDOW,
-                   help="switching-time window around nominal [s] (default %(default)s)")
+                   help="switching-time window around nominal [s] (default 0.05 0.05)")
     p.add_argument("--weighting", choices=("trial", "point"), default="trial",
                    help="trial: every trial weighs the same (default); point: every point")
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
@@ -83,6 +79,13 @@ class Progress:
 
 
 def run(args) -> int:
+    from ..comparison import ROW_COLUMNS, compare
+    from ..data.dataset import load_dataset
+    from ..executors import default_jobs
+    from ..fit.problem import DEFAULT_WINDOW
+    from ..model.combination import combinations
+    from ..registry import get_registry
+
     if args.resume and not args.output:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
     dataset = load_dataset(args.path)
@@ -94,7 +97,7 @@ def run(args) -> int:
     jobs = args.jobs if args.jobs is not None else default_jobs()
     ranking = compare(
         dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
-        window=tuple(args.window), weighting=args.weighting, fit=args.fit,
+        window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
         fix=parse_assignments(args.fix, "--fix"), max_nfev=args.max_nfev, jobs=jobs,
         scheduler=args.scheduler, output=args.output, resume=args.resume,
         progress=Progress(len(combos)),

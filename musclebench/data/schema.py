@@ -35,6 +35,14 @@ MIN_POINTS = 10
 UNITS = {"time": "s", "force": "N", "length": "m"}
 
 
+def _finite_values(v: dict[str, float]) -> dict[str, float]:
+    """Reject NaN and infinite parameter values, naming the parameter."""
+    for k, x in v.items():
+        if not math.isfinite(x):
+            raise ValueError(f"{k} = {x!r} is not a finite number")
+    return v
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
@@ -80,10 +88,7 @@ class Truth(_Strict):
     @field_validator("parameters")
     @classmethod
     def _finite(cls, v: dict[str, float]) -> dict[str, float]:
-        for k, x in v.items():
-            if not math.isfinite(x):
-                raise ValueError(f"{k} = {x!r} is not a finite number")
-        return v
+        return _finite_values(v)
 
 
 class DatasetMetadata(_Strict):
@@ -109,10 +114,7 @@ class DatasetMetadata(_Strict):
     @field_validator("fixed_parameters")
     @classmethod
     def _finite(cls, v: dict[str, float]) -> dict[str, float]:
-        for k, x in v.items():
-            if not math.isfinite(x):
-                raise ValueError(f"{k} = {x!r} is not a finite number")
-        return v
+        return _finite_values(v)
 
     def to_toml_dict(self) -> dict[str, Any]:
         """A plain mapping in file order, for :func:`musclebench.data.tomlwriter.dumps`."""

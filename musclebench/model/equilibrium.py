@@ -13,6 +13,7 @@ from typing import Optional
 
 from scipy.optimize import brentq
 
+from ..kernels import _hyperbola_root
 from .elements import f_isom, f_pee, hill_constants
 
 
@@ -35,24 +36,9 @@ class Forces:
 
 
 def _closed_hyperbola(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R) -> Optional[float]:
-    if dmax == 0.0:
-        # F_CE(v) = F_SEE - F_PEE: concentric needs F_t + A > 0, eccentric (A = -F_e q F_isom)
-        # needs F_t + A < 0; beyond the eccentric asymptote no finite v exists.
-        denom = (fsee - fpee) / fmax + A
-        return None if sign * denom >= 0.0 else lopt * B * (1.0 - (qf + A) / denom)
-    fp = fpee / fmax
-    d0 = lopt * B * dmax * (R + (1.0 - R) * (qf + fp))
-    c2 = dmax * (R - (A - fp) * (1.0 - R))
-    c1 = -d0 - fsee + fpee - fmax * A
-    c0 = lopt * B * (fsee - fpee - fmax * qf)
-    disc = c1 * c1 - 4.0 * c2 * c0
-    if disc < 0.0:
-        return None
-    sq = math.sqrt(disc)
-    if sign * c1 > 0.0:
-        den = -c1 - sign * sq
-        return None if den == 0.0 else 2.0 * c0 / den
-    return None if c2 == 0.0 else (-c1 + sign * sq) / (2.0 * c2)
+    """The closed form of docs/model.md §5 (one implementation, shared with the kernel)."""
+    v, ok = _hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R)
+    return v if ok else None
 
 
 def ce_force(v: float, l_ce: float, q: float, comb, params) -> float:

@@ -26,7 +26,7 @@ from .fit import criteria
 from .fit.optimise import FitResult, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
-from .report.files import atomic_write, provenance, write_json
+from .report.files import atomic_write, dumps, provenance, write_json
 
 OBJECTIVE = (
     "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
@@ -129,7 +129,8 @@ class Ranking:
         }
 
     def to_json(self, path=None) -> str:
-        text = json.dumps(self.to_dict(), indent=2, default=_json_float) + "\n"
+        """Strict JSON (values that are not finite are written as ``null``)."""
+        text = dumps(self.to_dict())
         if path is not None:
             atomic_write(path, text)
         return text
@@ -151,10 +152,6 @@ class Ranking:
                 out.append({"combination": res.combination, "parameter": name, "value": value,
                             "stderr": res.stderr.get(name), "fitted": name in res.free})
         return out
-
-
-def _json_float(o: Any) -> Any:
-    return float(o)
 
 
 ROW_COLUMNS = ("rank", "combination", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",

@@ -106,10 +106,6 @@ def test_setup_errors_are_clear(registry):
         compare(ds, starts=0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ranking.json and fits/*.json write NaN (sse of a failed fit) and Infinity (start_sse of a "
-    "failed start), which RFC 8259 JSON does not allow (JavaScript's JSON.parse rejects them); "
-    "needs a decision on how failed values round-trip through resume (e.g. null)"))
 def test_ranking_json_is_strict_json(ranking):
     def reject(name):
         raise ValueError(f"non-standard JSON constant {name}")

@@ -82,8 +82,11 @@ class FitResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FitResult":
+        """Inverse of :meth:`to_dict`, also after strict JSON (where NaN/inf became null)."""
         d = dict(d)
         d["key"] = tuple(d["key"])
+        d["sse"] = math.nan if d.get("sse") is None else d["sse"]
+        d["start_sse"] = [math.inf if s is None else s for s in d.get("start_sse", [])]
         d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
         return cls(**d)
 

@@ -48,8 +48,32 @@ def atomic_write(path: PathLike, data: Union[str, bytes]) -> None:
             fh.write(data)
 
 
+def strict_json(obj: Any) -> Any:
+    """A copy of ``obj`` that is valid RFC 8259 JSON: NaN and ±inf become ``null``."""
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict_json(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def dumps(obj: Any) -> str:
+    """Strict JSON text (no NaN/Infinity) of ``obj``."""
+    return json.dumps(strict_json(obj), indent=2, sort_keys=False, default=_json_default,
+                      allow_nan=False) + "\n"
+
+
 def write_json(path: PathLike, obj: Any) -> None:
-    atomic_write(path, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+    """Write ``obj`` as strict JSON, atomically."""
+    atomic_write(path, dumps(obj))
 
 
 def _json_default(o: Any) -> Any:

@@ -23,7 +23,7 @@ from . import __version__
 from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .fit import criteria
-from .fit.optimise import FitResult, fit_problem
+from .fit.optimise import DEFAULT_STARTS, FitResult, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, dumps, provenance, write_json
@@ -40,7 +40,7 @@ OBJECTIVE = (
 class CompareSettings:
     """Everything besides the data and the combination that determines a fit."""
 
-    starts: int = 8
+    starts: int = DEFAULT_STARTS
     seed: int = 0
     switching: str = "per-trial"
     window: tuple[float, float] = DEFAULT_WINDOW
@@ -193,7 +193,7 @@ def compare(
     eccentric: Optional[Sequence[str]] = None,
     series: Optional[Sequence[str]] = None,
     *,
-    starts: int = 8,
+    starts: int = DEFAULT_STARTS,
     seed: int = 0,
     switching: str = "per-trial",
     window: tuple[float, float] = DEFAULT_WINDOW,

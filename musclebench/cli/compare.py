@@ -10,7 +10,7 @@ from ._common import emit, format_table, parse_assignments
 # The heavy modules (lmfit, scipy.stats, numba) are imported in run(), so that other commands
 # and --help do not pay for them.
 
-DEFAULT_STARTS = 4
+DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: lmfit is slow)
 
 
 def _names(values):

@@ -23,6 +23,9 @@ from ..errors import MusclebenchError
 from . import criteria
 from .problem import FitProblem, lmfit_name
 
+#: Default multi-start size (benchmarks/bench_compare.py: on the synthetic piglet data 4 starts
+#: reach the optimum of 40 to 3.5e-11 relative).
+DEFAULT_STARTS = 4
 #: Starts whose SSE is within this relative distance of the best count as reaching the optimum.
 SAME_OPTIMUM_RTOL = 1e-3
 #: Convergence tolerances of scipy's least_squares (relative change of cost / of x).
@@ -157,7 +160,8 @@ def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
     return params
 
 
-def fit_problem(problem: FitProblem, starts: int = 8, seed: int = 0, max_nfev: int = 60
+def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0,
+                max_nfev: int = 60
                 ) -> FitResult:
     """Fit one problem from ``starts`` seeded starts and keep the best.
 

@@ -1,7 +1,7 @@
 """Element laws of the core model (docs/model.md §2) and the serial elastic element (§4).
 
 References: Haeufle et al. (2014) J Biomech 47:1531; Günther et al. (2007) Biol Cybern 97:63;
-van Soest & Bobbert (1993) J Biomech 26:1. All functions work on floats and on numpy arrays.
+van Soest & Bobbert (1993) Biol Cybern 69:195. All functions work on floats and on numpy arrays.
 """
 from __future__ import annotations
 

@@ -42,7 +42,6 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 import musclebench as mb  # noqa: E402
-from musclebench.cli.compare import DEFAULT_STARTS  # noqa: E402
 from musclebench.comparison import compare  # noqa: E402
 from musclebench.errors import MusclebenchError  # noqa: E402
 from musclebench.fit.optimise import FTOL, GTOL, XTOL, fit_problem  # noqa: E402

@@ -4,10 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from musclebench import combination
 from musclebench.analyses import load_fit_values, switching_from_values
 from musclebench.analyses.emd import (
-    DetectorSettings, change_point, emd, fit_switching, noise_level,
+    change_point, emd, fit_switching, noise_level,
 )
 from musclebench.cli import main
 from musclebench.data.dataset import Dataset, Trial

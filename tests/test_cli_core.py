@@ -158,7 +158,7 @@ def test_simulate_bad_input(capsys, extra, words):
 def test_simulate_bad_input_subprocess_no_traceback():
     for args in (["--l-mtc", "0.06", "--set", "activation.m=abc"], ["--l-mtc", "0.03"]):
         proc = run_cli(["simulate", *args])
-        assert proc.returncode == 2, (extra, proc.stderr)
+        assert proc.returncode == 2, (args, proc.stderr)
         assert "Traceback" not in proc.stderr and "musclebench: error:" in proc.stderr
         assert proc.stdout == ""
 

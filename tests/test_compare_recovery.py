@@ -5,7 +5,6 @@ from the preset (the multi-start design is exercised in test_compare_executors/r
 """
 from __future__ import annotations
 
-import math
 
 import pytest
 

@@ -3,11 +3,9 @@ the missing fits; an interrupt never leaves a half-written file."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest

@@ -213,6 +213,7 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s, guess):
         Se = e[0]
         Fe = e[1]
         ve = qf * (Fe - 1.0) * lopt * B / (Se * (qf + A))
+        have_f = False
         if dmax == 0.0:
             ft = (fsee - fpee) / (fmax * qf)
             if ft >= Fe:
@@ -233,11 +234,13 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s, guess):
                     v = ve
             lo = 0.0
             hi = math.inf
+            f = 0.0
             for _ in range(200):
                 f, df = _exp_force(v, qf, Fe, ve, fmax)
                 damp = dmax * ((1.0 - R) * (f + fpee) / fmax + R)
                 g = fsee - damp * v - f - fpee
                 if abs(g) <= 1e-13 * (fsee + fpee + fmax):
+                    have_f = True
                     break
                 if g > 0.0:
                     lo = v
@@ -251,7 +254,10 @@ def _velocity(ek, sk, l, q, lmtc, c, e, s, guess):
                     v = vn
                     break
                 v = vn
-        fce, _d = _exp_force(v, qf, Fe, ve, fmax)
+        if have_f:
+            fce = f
+        else:
+            fce, _d = _exp_force(v, qf, Fe, ve, fmax)
     fsde = -dmax * ((1.0 - R) * (fce + fpee) / fmax + R) * v
     return v, fce, fpee, fsee, fsde, ok
 
@@ -340,7 +346,7 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
                     dl += _A[st, r] * K[r, 0]
                     dx += _A[st, r] * K[r, 1]
                 kv, kx, ok = _rhs(ak, ek, sk, l + h * dl, x + h * dx, sigma, lmtc, c, a, e, s,
-                                  K[0, 0])
+                                  K[st - 1, 0])
                 if not ok:
                     failed = True
                     break
@@ -354,7 +360,7 @@ def simulate_kernel(ak, ek, sk, c, a, e, s, lmtc, t_on, t_off, t_end, times,
                     dx += _B[r] * K[r, 1]
                 ln = l + h * dl
                 xn = x + h * dx
-                kv, kx, ok = _rhs(ak, ek, sk, ln, xn, sigma, lmtc, c, a, e, s, K[0, 0])
+                kv, kx, ok = _rhs(ak, ek, sk, ln, xn, sigma, lmtc, c, a, e, s, K[5, 0])
                 if not ok:
                     failed = True
             if failed:

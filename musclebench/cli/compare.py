@@ -125,4 +125,16 @@ def run(args) -> int:
         best = ranking.best
         if best:
             emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")
+    _warn_unconverged(ranking)
     return 0
+
+
+def _warn_unconverged(ranking) -> None:
+    """Say so on stderr when few starts of the leading fits agree (a multimodal landscape)."""
+    ok = [r for r in ranking.rows if r["status"] == "ok"][:3]
+    thin = [r["combination"] for r in ok
+            if ranking.results[r["combination"]].n_starts > 1
+            and ranking.results[r["combination"]].n_best * 2 <= ranking.results[r["combination"]].n_starts]
+    if thin:
+        print(f"musclebench: warning: at most half of the starts reached the best optimum for "
+              f"{', '.join(thin)}; the order may change with more --starts", file=sys.stderr)

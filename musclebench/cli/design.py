@@ -13,7 +13,7 @@ from ._common import emit, emit_rows
 
 
 def register(subparsers) -> None:
-    from ..analyses._cli import add_model_options, add_output_options
+    from ._analysis import add_model_options, add_output_options
 
     p = subparsers.add_parser(
         "design", help="experiment design: protocols minimising the expected SE of a parameter",
@@ -53,7 +53,8 @@ def _floats(text, name):
 
 
 def run(args) -> int:
-    from ..analyses import _cli, parse_lengths
+    from ..analyses import parse_lengths
+    from . import _analysis as _cli
     from ..analyses.design import candidate_grid, design, verify
     from ..errors import MusclebenchError
 

@@ -14,7 +14,7 @@ from ._common import emit, emit_rows
 
 
 def register(subparsers) -> None:
-    from ..analyses._cli import add_output_options
+    from ._analysis import add_output_options
 
     p = subparsers.add_parser(
         "emd", help="electromechanical delay: force onset / fall change points and fits",
@@ -42,7 +42,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..analyses import _cli, load_fit_values
+    from ..analyses import load_fit_values
+    from . import _analysis as _cli
     from ..analyses.emd import COLUMNS, DetectorSettings, emd
     from ..data.dataset import load_dataset
 

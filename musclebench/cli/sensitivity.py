@@ -17,7 +17,7 @@ COLUMNS = ("rank", "parameter", "value", "max_abs_S", "at_trial", "check_discrep
 
 
 def register(subparsers) -> None:
-    from ..analyses._cli import add_model_options, add_output_options
+    from ._analysis import add_model_options, add_output_options
 
     p = subparsers.add_parser(
         "sensitivity", help="relative local parameter sensitivities of the MTC force",
@@ -39,7 +39,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..analyses import _cli
+    from . import _analysis as _cli
     from ..analyses.sensitivity import default_parameters, sensitivity
 
     info = _cli.setup(args)

@@ -17,7 +17,7 @@ COLUMNS = ("combination", "trial", "l_mtc", "shortening_pct", "lengthening_pct",
 
 
 def register(subparsers) -> None:
-    from ..analyses._cli import add_model_options, add_output_options
+    from ._analysis import add_model_options, add_output_options
 
     p = subparsers.add_parser(
         "velocities", help="peak CE shortening/lengthening speeds as %% of v_max",
@@ -33,7 +33,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..analyses import _cli, switching_from_values
+    from ..analyses import switching_from_values
+    from . import _analysis as _cli
     from ..analyses.velocities import velocities
     from ..simulate import Protocol
 

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any, Iterable, Optional, Sequence
 
 from ..errors import MusclebenchError
-from . import DEFAULT_COMBINATION, dataset_setup, load_fit_values, parse_lengths, \
+from ..analyses import DEFAULT_COMBINATION, dataset_setup, load_fit_values, parse_lengths, \
     resolve_parameters
 
 
@@ -89,7 +89,7 @@ def setup(args) -> dict[str, Any]:
     if lengths:
         info["lengths"], info["trial_ids"] = lengths, None
     if info["lengths"] is None:
-        from . import PIGLET_LENGTHS
+        from ..analyses import PIGLET_LENGTHS
 
         info["lengths"] = list(PIGLET_LENGTHS)
     prot = info["protocol"]

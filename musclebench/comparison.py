@@ -76,8 +76,13 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
                      n_points=dataset.n_points)
 
 
-def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings) -> str:
-    blob = json.dumps([__version__, dataset_hash, name, settings.to_dict()], sort_keys=True)
+def _fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
+    """What a stored fit depends on: versions, data, settings and the combination's laws (their
+    source and the plugins' versions, via the kernel digest), so an edited law refits."""
+    from .kernel.compose import kernel_digest
+
+    blob = json.dumps([__version__, dataset_hash, comb.name, kernel_digest(comb),
+                       settings.to_dict()], sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -277,18 +282,19 @@ def compare(
         for r in results.values():
             progress(len(results), total, r)
 
+    by_name = {c.name: c for c in combos}
+
     def done(i: int, res: FitResult) -> None:
         results[res.combination] = res
         if fits_dir is not None:
             write_json(fits_dir / f"{_safe(res.combination)}.json", {
-                "fingerprint": _fingerprint(dataset_hash, res.combination, settings),
+                "fingerprint": _fingerprint(dataset_hash, by_name[res.combination], settings),
                 "result": res.to_dict(),
             })
         if progress:
             progress(len(results), total, res)
 
-    # Longest first (estimated from one probe ICE) balances the workers; results do not depend
-    # on the order.
+    # Longest first balances the workers; results do not depend on the order.
     pending.sort(key=lambda c: -_cost_estimate(dataset, c))
     tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
     run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done)
@@ -297,22 +303,11 @@ def compare(
 
 
 def _cost_estimate(dataset, comb: Combination) -> float:
-    """Integrator steps of the preset ICE of the longest trial (python path: x100)."""
-    from .simulate import simulate_ice
-
-    trial = max(dataset.trials, key=lambda t: t.l_mtc)
-    try:
-        params = comb.parameters(dataset.preset, {k: v for k, v in dataset.fixed_parameters.items()
-                                                  if k in comb.specs()})
-        times = [0.0, dataset.protocol.t_end]
-        steps = simulate_ice(comb, params, trial.l_mtc, dataset.protocol, times=times,
-                             backend="compiled" if comb.compiled else "python",
-                             ).n_steps
-    except MusclebenchError:
-        steps = 5_000
-    except Exception:  # noqa: BLE001 - a broken plugin fails fast in its fit
-        steps = 0
-    return steps * (1 if comb.compiled else 100)
+    """Relative cost of fitting ``comb``: its number of fitted model parameters (Jacobian
+    columns). Static, so that no plugin code runs in the parent process; undamped series
+    elements (which may need the stiff integrator) count double."""
+    n = len(comb.fitted_by_default())
+    return n * (2.0 if not comb.series.fitted_by_default else 1.0)
 
 
 def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
@@ -324,7 +319,7 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
         blob = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings):
+    if blob.get("fingerprint") != _fingerprint(dataset_hash, comb, settings):
         return None
     try:
         return FitResult.from_dict(blob["result"])

@@ -2,9 +2,9 @@
 
 ``simulate_ice`` integrates a combination from its static equilibrium at t = 0 through a full
 stimulation (σ = 1 on [t_on, t_off)), piecewise so that no step crosses a switching time, and
-returns every output at the requested sample times. Combinations whose three sub-models have a
-compiled kernel run in :mod:`musclebench.kernels`; any other runs the same equations in plain
-Python (:mod:`musclebench.model.equilibrium` with scipy's ``RK45`` stepped by hand).
+returns every output at the requested sample times. Every combination — built-in or
+third-party sub-models — runs in its composed kernel (:mod:`musclebench.kernel`): compiled by
+default, or the same source uncompiled with ``backend="python"``.
 """
 from __future__ import annotations
 
@@ -13,24 +13,23 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.integrate import RK45
-from scipy.optimize import brentq
-
-from . import kernels
 from .errors import IllPosedStateError, ProtocolError, SimulationError
+from .kernel import status as st
+from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
-from .model.elements import f_isom, f_pee
-from .model.equilibrium import NoEquilibrium, solve_velocity
 
 #: Default integration tolerances (chosen with benchmarks/bench_simulate.py: max |ΔF| ≪ 1e-4 N).
 RTOL = 2e-8
 ATOL_L = 1e-10
 ATOL_X = 1e-9
-#: Step budget of one ICE. Smooth damped ICEs need 100-300 steps; the undamped models become
-#: stiff near the eccentric asymptote (MODEL.md §5) and may need far more.
-MAX_STEPS = 200_000
+#: Step budget of one ICE (accepted steps of both methods). Damped built-ins need 100-300
+#: steps; near the eccentric asymptote of an undamped model the stiff method takes over
+#: (docs/model.md §5), so the same budget serves every combination and every caller.
+MAX_STEPS = 5_000
 
-COLUMNS = kernels.ROWS
+#: Output rows of the kernel, in order; activation states beyond the first follow as
+#: ``state2``, ``state3``, ...
+COLUMNS = ("F_MTC", "l_CE", "v_CE", "q", "F_CE", "F_PEE", "F_SEE", "F_SDE", "state")
 
 
 @dataclass(frozen=True)
@@ -70,7 +69,9 @@ class ICEResult:
     """Outputs of one simulated ICE, each an array over ``time``.
 
     Forces in N, lengths in m, velocities in m/s (v < 0 shortening), ``q`` dimensionless,
-    ``state`` the activation state (γ for Hatze, q for Zajac).
+    ``state`` the (first) activation state (γ for Hatze, q for Zajac), ``states`` all of them
+    (one row per entry of the activation's ``state_names``). ``n_steps`` counts the accepted
+    integrator steps, ``n_stiff_steps`` those taken by the stiff method.
     """
 
     time: np.ndarray
@@ -85,9 +86,15 @@ class ICEResult:
     state: np.ndarray
     l_MTC: float
     n_steps: int = 0
+    n_stiff_steps: int = 0
+    states: Optional[np.ndarray] = None
 
     def columns(self) -> dict[str, np.ndarray]:
-        return {"time": self.time, **{c: getattr(self, c) for c in COLUMNS}}
+        cols = {"time": self.time, **{c: getattr(self, c) for c in COLUMNS}}
+        if self.states is not None:
+            for i in range(1, self.states.shape[0]):
+                cols[f"state{i + 1}"] = self.states[i]
+        return cols
 
 
 def _check_times(times: np.ndarray, protocol: Protocol) -> np.ndarray:
@@ -108,11 +115,6 @@ def _check_times(times: np.ndarray, protocol: Protocol) -> np.ndarray:
     if times[-1] > protocol.t_end + 1e-12:
         raise ProtocolError(f"sample time {times[-1]} s is after t_end = {protocol.t_end} s")
     return times
-
-
-def kernel_arrays(params: ModelParameters) -> tuple[np.ndarray, ...]:
-    """Parameter vectors in field order, as the compiled kernel reads them (cached)."""
-    return params.vectors
 
 
 def simulate_ice(
@@ -141,7 +143,9 @@ def simulate_ice(
     rtol
         Relative tolerance of the integrator.
     backend
-        ``"auto"`` (compiled when available), ``"compiled"`` or ``"python"``.
+        ``"auto"`` or ``"compiled"`` (the compiled kernel; a law numba cannot compile falls
+        back to the uncompiled path with a warning), or ``"python"`` (the same kernel source,
+        uncompiled: for debugging and as a cross-check).
     max_steps
         Step budget of the integrator; exceeding it raises :class:`SimulationError`.
 
@@ -149,178 +153,111 @@ def simulate_ice(
     ------
     IllPosedStateError
         No finite CE velocity balances the forces (undamped beyond the eccentric asymptote).
+    SimulationError
+        Any other failure, including a law that returned NaN, an infinite or a negative force
+        (the message names the sub-model, its law and the value).
     ProtocolError
         Impossible protocol or sample times.
     """
     if not (isinstance(l_mtc, (int, float, np.floating)) and math.isfinite(l_mtc) and l_mtc > 0):
         raise ProtocolError(f"l_MTC = {l_mtc!r} must be a positive length in metres")
+    if backend not in ("auto", "compiled", "python"):
+        raise ValueError(f"unknown backend {backend!r}")
     t = _check_times(protocol.times(dt) if times is None else times, protocol)
-    slack = combination.series.slack_length(params.series)
+    kernel = kernel_for(combination, compiled=backend != "python")
+    p = np.array(params.vector)  # writable: the kernel's signature is for writable arrays
+    slack = float(kernel.laws["see_slack_length"](params.series))
     if l_mtc <= slack:
         raise ProtocolError(
             f"l_MTC = {l_mtc} m is not longer than the SEE slack length {slack} m: "
             "no isometric equilibrium"
         )
-    if backend == "auto":
-        backend = "compiled" if combination.compiled else "python"
-    if backend == "compiled":
-        if not combination.compiled:
-            raise SimulationError(f"{combination.name} has no compiled kernel")
-        return _simulate_compiled(combination, params, float(l_mtc), protocol, t, rtol, max_steps)
-    if backend == "python":
-        return _simulate_python(combination, params, float(l_mtc), protocol, t, rtol, max_steps)
-    raise ValueError(f"unknown backend {backend!r}")
+    out = np.empty((len(COLUMNS) - 1 + kernel.n_state, t.size))
+    info = np.zeros(st.INFO_SIZE)
+    status = run_kernel(kernel, combination, p, float(l_mtc), protocol, t, rtol,
+                        int(max_steps), out, info)
+    if status != st.OK:
+        raise status_error(combination, kernel, status, info, float(l_mtc), max_steps)
+    rows = {name: out[i] for i, name in enumerate(COLUMNS)}
+    return ICEResult(time=t, l_MTC=float(l_mtc), n_steps=int(info[st.INFO_STEPS]),
+                     n_stiff_steps=int(info[st.INFO_STIFF_STEPS]),
+                     states=out[len(COLUMNS) - 1:], **rows)
 
 
-def _ill_posed(comb: Combination, t: float, l: float, q: float, params: ModelParameters,
-               l_mtc: float) -> IllPosedStateError:
-    ce = params.ce
-    fsee = comb.series.see_force(l_mtc - l, params.series)
-    net = fsee - f_pee(l, ce)
-    cap = ce.F_max * q * f_isom(l, ce)
-    return IllPosedStateError(
-        f"{comb.name}: no finite CE velocity balances the forces at t = {t:.6g} s "
-        f"(l_CE = {l:.6g} m, q = {q:.4g}, F_SEE - F_PEE = {net:.5g} N vs isometric CE force "
-        f"{cap:.5g} N): the model is ill-posed here (undamped series element beyond the "
-        "eccentric asymptote); use a damped series element",
-        time=t, l_ce=l, q=q,
-    )
-
-
-def _simulate_compiled(comb, params, l_mtc, protocol, t, rtol, max_steps) -> ICEResult:
-    c, a, e, s = kernel_arrays(params)
-    out = np.empty((len(COLUMNS), t.size))
-    status, tf, lf, qf, nsteps = kernels.simulate_kernel(
-        comb.activation.kernel, comb.eccentric.kernel, comb.series.kernel, c, a, e, s,
-        l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, t, rtol, ATOL_L, ATOL_X,
-        max_steps, out,
-    )
-    if status == kernels.ILL_POSED:
-        raise _ill_posed(comb, tf, lf, qf, params, l_mtc)
-    if status == kernels.NO_EQUILIBRIUM:
-        raise SimulationError(f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m")
-    if status == kernels.STEP_BUDGET:
+def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
+               protocol: Protocol, times: np.ndarray, rtol: float, max_steps: int,
+               out: np.ndarray, info: np.ndarray) -> int:
+    """One call into a composed kernel; an exception raised by law code becomes a
+    :class:`SimulationError` naming the combination."""
+    try:
+        return int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
+                                   times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+    except Exception as exc:  # noqa: BLE001 - plugin law code raised
         raise SimulationError(
-            f"{comb.name}: more than {max_steps} integrator steps by t = {tf:.6g} s "
-            f"(l_CE = {lf:.6g} m, q = {qf:.4g}): the ICE is stiff here (undamped series "
-            "element close to the eccentric asymptote)"
-        )
-    if status != kernels.OK:
-        raise SimulationError(
-            f"{comb.name}: integrator step size underflow at t = {tf:.6g} s (l_CE = {lf:.6g} m)"
-        )
-    return ICEResult(time=t, l_MTC=l_mtc, n_steps=int(nsteps),
-                     **{name: out[i] for i, name in enumerate(COLUMNS)})
+            f"{combination.name}: sub-model law code raised {type(exc).__name__}: {exc}"
+        ) from None
+
+
+#: status → (kernel law name, what was wrong with the value it returned)
+_BAD_LAW = {
+    st.BAD_ACTIVITY: ("act_activity", "activity q"),
+    st.BAD_DERIVATIVE: ("act_derivative", "state derivative"),
+    st.BAD_INITIAL: ("act_initial_state", "initial state"),
+    st.BAD_SEE: ("see_force", "SEE force [N]"),
+    st.BAD_SDE: ("ser_sde_force", "SDE force [N]"),
+    st.BAD_DAMPING: ("ser_damping", "damping d_max [N s/m]"),
+}
+
+
+def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc: float,
+                 max_steps: int) -> SimulationError:
+    """The typed error for a kernel status, naming where it happened and which law failed."""
+    t, l, q, value = (float(info[st.INFO_T]), float(info[st.INFO_L]), float(info[st.INFO_Q]),
+                      float(info[st.INFO_VALUE]))
+    where = f"at t = {t:.6g} s (l_CE = {l:.6g} m, q = {q:.4g})"
+    if status == st.ILL_POSED:
+        return IllPosedStateError(
+            f"{comb.name}: no finite CE velocity balances the forces {where}, l_MTC = "
+            f"{l_mtc} m: the model is ill-posed here (an undamped series element beyond the "
+            "eccentric asymptote, or a law without a force equilibrium)", time=t, l_ce=l, q=q)
+    if status == st.NO_EQUILIBRIUM:
+        return SimulationError(f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m")
+    if status == st.STEP_BUDGET:
+        return SimulationError(
+            f"{comb.name}: more than {max_steps} integrator steps by t = {t:.6g} s "
+            f"(l_CE = {l:.6g} m, q = {q:.4g}) at l_MTC = {l_mtc} m")
+    if status == st.STEP_FAILURE:
+        return SimulationError(
+            f"{comb.name}: integrator step size underflow {where} at l_MTC = {l_mtc} m")
+    if status == st.BAD_ECCENTRIC:
+        law = "ecc_hyperbola" if kernel.laws["ecc_force"].__name__ == "_stub_force" else "ecc_force"
+        return SimulationError(_bad_law(comb, kernel, "eccentric", law,
+                                        "eccentric CE force or hyperbola constant", value, where))
+    if status == st.BAD_CORE:
+        return SimulationError(
+            f"{comb.name}: a core element law (F_isom, F_PEE or the Hill constants) returned "
+            f"{value!r} {where}: check the ce.* parameters")
+    if status in _BAD_LAW:
+        law, what = _BAD_LAW[status]
+        return SimulationError(_bad_law(comb, kernel, _ROLE_OF[law], law, what, value, where))
+    return SimulationError(f"{comb.name}: kernel status {status} {where}")
+
+
+_ROLE_OF = {"act_activity": "activation", "act_derivative": "activation",
+            "act_initial_state": "activation", "see_force": "series",
+            "ser_sde_force": "series", "ser_damping": "series"}
+
+
+def _bad_law(comb, kernel, role, law, what, value, where) -> str:
+    f = kernel.laws[law]
+    sub = comb.submodel(role)
+    kind = "NaN" if value != value else ("an infinite value" if math.isinf(value) else
+                                          f"{value:.6g}")
+    return (f"{role} sub-model {sub.name!r}: its law {f.__qualname__} returned {kind} as the "
+            f"{what} {where} (module {f.__module__})")
 
 
 def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> float:
-    """ℓ_CE of the static equilibrium at rest (MODEL.md §6)."""
-    ce = params.ce
-    x0 = comb.activation.initial_state(params.activation)
-
-    def h(l: float) -> float:
-        q = comb.activation.activity(x0, l, ce, params.activation)
-        return (comb.series.see_force(l_mtc - l, params.series)
-                - ce.F_max * q * f_isom(l, ce) - f_pee(l, ce))
-
-    hi = l_mtc - comb.series.slack_length(params.series)
-    lo = 1e-9 * ce.l_opt
-    if h(lo) <= 0:
-        raise SimulationError(f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m")
-    return brentq(h, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500)
-
-
-class _NoStep(Exception):
-    """A failed stage so close to the accepted state that no smaller step can help."""
-
-
-def _simulate_python(comb, params, l_mtc, protocol, t, rtol, max_steps) -> ICEResult:
-    ce, act = params.ce, params.activation
-    nx = len(comb.activation.state_names)
-    y = np.concatenate([[initial_length(comb, params, l_mtc)],
-                        np.asarray(comb.activation.initial_state(act), float)])
-    ys = np.empty((t.size, 1 + nx))
-    ys[t <= 0.0] = y
-    failure: list[tuple[float, np.ndarray]] = []
-    accepted = [0.0]
-
-    def rhs(time, yy, sigma):
-        q = comb.activation.activity(yy[1:], yy[0], ce, act)
-        try:
-            v = solve_velocity(yy[0], q, l_mtc, comb, params).v
-        except NoEquilibrium:
-            # NaN makes the solver reject this trial stage and retry with a smaller step, as
-            # the compiled kernel does; only an accepted state without equilibrium is ill-posed:
-            # that is a failed stage less than 1e-12 s after the last accepted time.
-            failure.append((time, yy.copy()))
-            if time - accepted[0] < 1e-12:
-                raise _NoStep from None
-            return np.full(yy.size, np.nan)
-        return np.concatenate([[v], comb.activation.derivative(yy[1:], sigma, yy[0], ce, act)])
-
-    bounds = [0.0, protocol.t_on, protocol.t_off, protocol.t_end]
-    atol = np.array([ATOL_L] + [ATOL_X] * nx)
-    nsteps = 0
-    for seg in range(3):
-        t0, t1 = bounds[seg], bounds[seg + 1]
-        if t1 <= t0:
-            continue
-        sigma = 1.0 if seg == 1 else 0.0
-        # The solver is stepped by hand, as in the kernel: a step below 1e-12 s after a failed
-        # stage means the accepted state itself has no equilibrium, and a step budget bounds
-        # stiff cases.
-        accepted[0] = t0
-        try:
-            solver = RK45(lambda tt, yy: rhs(tt, yy, sigma), t0, y, t1, rtol=rtol, atol=atol,
-                          first_step=min(1e-5, t1 - t0))
-        except _NoStep:
-            raise _ill_posed(comb, t0, y[0], comb.activation.activity(y[1:], y[0], ce, act),
-                             params, l_mtc) from None
-        j0 = np.searchsorted(t, t0, side="right")
-        while solver.status == "running":
-            failure.clear()
-            t_prev = accepted[0] = solver.t
-            try:
-                message = solver.step()
-            except _NoStep:
-                message = "no equilibrium at the accepted state"
-                solver.status = "failed"
-            if solver.status == "failed":
-                if failure:
-                    yf = solver.y
-                    raise _ill_posed(comb, float(solver.t), yf[0],
-                                     comb.activation.activity(yf[1:], yf[0], ce, act),
-                                     params, l_mtc)
-                raise SimulationError(
-                    f"{comb.name}: integrator failed at t = {solver.t:.6g} s: {message}")
-            if solver.t == t_prev:
-                continue
-            nsteps += 1
-            if nsteps > max_steps:
-                raise SimulationError(
-                    f"{comb.name}: more than {max_steps} integrator steps by t = {solver.t:.6g}"
-                    " s: the ICE is stiff here (undamped series element close to the "
-                    "eccentric asymptote)")
-            j1 = np.searchsorted(t, solver.t, side="right")
-            if j1 > j0:
-                ys[j0:j1] = solver.dense_output()(t[j0:j1]).T
-                j0 = j1
-        y = solver.y
-    cols = {c: np.empty(t.size) for c in COLUMNS}
-    for i in range(t.size):
-        l, x = ys[i, 0], ys[i, 1:]
-        q = comb.activation.activity(x, l, ce, act)
-        try:
-            f = solve_velocity(l, q, l_mtc, comb, params)
-        except NoEquilibrium:
-            raise _ill_posed(comb, float(t[i]), l, q, params, l_mtc) from None
-        cols["F_MTC"][i] = f.F_MTC
-        cols["l_CE"][i] = l
-        cols["v_CE"][i] = f.v
-        cols["q"][i] = q
-        cols["F_CE"][i] = f.F_CE
-        cols["F_PEE"][i] = f.F_PEE
-        cols["F_SEE"][i] = f.F_SEE
-        cols["F_SDE"][i] = f.F_SDE
-        cols["state"][i] = x[0]
-    return ICEResult(time=t, l_MTC=l_mtc, n_steps=nsteps, **cols)
+    """ℓ_CE of the static equilibrium at rest (docs/model.md §6)."""
+    res = simulate_ice(comb, params, l_mtc, Protocol(0.0, 0.0, 0.0), times=[0.0])
+    return float(res.l_CE[0])

@@ -3,8 +3,9 @@
 - MODEL.md §8: F_MTC at 1.09 s and the peak CE velocities (reproduced to the printed precision);
 - the LS-DYNA simulations of Kleinbach et al. (2017) after their time-stamp offset;
 - the force equilibrium F_SEE + F_SDE − F_CE − F_PEE = 0 along trajectories, recomputed from the
-  state columns with the plugins' Python laws;
-- both backends agree; switching times, irregular and single sample times; ill-posed states.
+  state columns by calling the plugins' laws directly in Python;
+- the compiled kernel and the same source uncompiled agree to 1e-9 N for all 12 built-in
+  combinations; switching times, irregular and single sample times; ill-posed states.
 """
 from __future__ import annotations
 
@@ -17,11 +18,41 @@ import pytest
 
 import musclebench as mb
 from musclebench.errors import IllPosedStateError, ParameterError, ProtocolError, SimulationError
-from musclebench.model.elements import f_isom, f_pee
-from musclebench.model.equilibrium import ce_force
+from musclebench.kernel import kernel_for
+from musclebench.kernel.laws import laws_of
+from musclebench.model.elements import f_isom, f_pee, hill_constants
 from musclebench.simulate import Protocol, simulate_ice
 
 from conftest import PIGLET_LENGTHS, PIGLET_TAGS, make
+
+fisom_v = np.vectorize(f_isom, excluded={1})
+fpee_v = np.vectorize(f_pee, excluded={1})
+ALL = [(a, e, s) for a in ("hatze", "zajac") for e in ("haeufle2014", "exponential")
+       for s in ("haeufle2014", "constant-damping", "undamped")]
+
+
+def python_forces(comb, p, l, v, q, l_mtc):
+    """(F_CE, F_PEE, F_SEE, F_SDE) at (ℓ_CE, v, q) from the laws called directly in Python:
+    the core's concentric hyperbola, the eccentric plugin's force (or its hyperbola), the series
+    plugin's SEE and its SDE (or its linear damping)."""
+    ecc, ser = laws_of(comb.eccentric), laws_of(comb.series)
+    fi = f_isom(l, p.ce)
+    a_rel, b_rel = hill_constants(l, q, p.ce)
+    if v <= 0:
+        fce = p.ce.F_max * ((q * fi + a_rel) / (1 - v / (p.ce.l_opt * b_rel)) - a_rel)
+    elif ecc["hyperbola"] is not None:
+        ae, be = ecc["hyperbola"](q, fi, a_rel, b_rel, p.ce, p.eccentric)
+        fce = p.ce.F_max * ((q * fi + ae) / (1 - v / (p.ce.l_opt * be)) - ae)
+    else:
+        fce = p.ce.F_max * ecc["force"](v, q, fi, a_rel, b_rel, p.ce, p.eccentric)
+    fpee = f_pee(l, p.ce)
+    fsee = ser["see_force"](l_mtc - l, p.series)
+    if ser["damping"] is not None:
+        dmax, r_se = ser["damping"](p.ce, p.series)
+        fsde = dmax * ((1 - r_se) * (fce + fpee) / p.ce.F_max + r_se) * (-v)
+    else:
+        fsde = ser["sde_force"](-v, fce + fpee, p.ce, p.series)
+    return fce, fpee, fsee, fsde
 
 DAMPED = [(a, e, s) for a in ("hatze", "zajac") for e in ("haeufle2014", "exponential")
           for s in ("haeufle2014", "constant-damping")]
@@ -126,33 +157,34 @@ def test_force_equilibrium_along_trajectory(combo, backend):
     # and so do forces recomputed from the state (ℓ_CE, v_CE, q) with the Python laws
     for i in range(0, GRID.size, 7):
         l, v, q = float(r.l_CE[i]), float(r.v_CE[i]), float(r.q[i])
-        fce = ce_force(v, l, q, comb, p)
-        fpee = f_pee(l, p.ce)
-        fsee = comb.series.see_force(l_mtc - l, p.series)
-        fsde = comb.series.sde_force(-v, fce + fpee, p.ce, p.series)
+        fce, fpee, fsee, fsde = python_forces(comb, p, l, v, q, l_mtc)
         assert fsee + fsde - fce - fpee == pytest.approx(0.0, abs=1e-8 * p.ce.F_max)
         assert r.F_MTC[i] == pytest.approx(fsee + fsde, abs=1e-9)
 
 
-@pytest.mark.parametrize("combo", DAMPED, ids=["/".join(c) for c in DAMPED])
-def test_backends_agree(combo):
-    for l_mtc in COMPARE_LENGTHS:
-        a = run(combo, l_mtc, "compiled")
-        b = run(combo, l_mtc, "python")
-        assert np.max(np.abs(a.F_MTC - b.F_MTC)) < 1e-4, l_mtc
-        assert np.max(np.abs(a.l_CE - b.l_CE)) < 1e-7, l_mtc
+@pytest.mark.parametrize("combo", ALL, ids=["/".join(c) for c in ALL])
+def test_compiled_and_uncompiled_agree(combo):
+    """The same kernel source, compiled by numba and run as plain Python, gives the same ICE
+    (to round-off: both take the same steps), stiff undamped combinations included."""
+    a = run(combo, COMPARE_LENGTHS[1], "compiled")
+    b = run(combo, COMPARE_LENGTHS[1], "python")
+    assert a.n_steps == b.n_steps
+    assert np.max(np.abs(a.F_MTC - b.F_MTC)) <= 1e-9
+    assert np.max(np.abs(a.l_CE - b.l_CE)) <= 1e-12
 
 
-def test_auto_backend_is_compiled_for_builtins():
-    comb, _ = make("hatze", "haeufle2014", "haeufle2014")
-    assert comb.compiled
+@pytest.mark.parametrize("combo", ALL, ids=["/".join(c) for c in ALL])
+def test_every_builtin_kernel_is_compiled(combo):
+    comb, _ = make(*combo)
+    k = kernel_for(comb)
+    assert k.compiled and k.reason is None
 
 
 def test_rest_is_static_equilibrium():
     """Before t_on the MTC rests: F_SEE = F_max q0 F_isom + F_PEE, v = 0."""
     comb, p = make("zajac", "haeufle2014", "haeufle2014")
     r = simulate_ice(comb, p, 0.0615, times=[0.0, 0.05, 0.0999])
-    iso = p.ce.F_max * 1e-4 * f_isom(r.l_CE, p.ce) + f_pee(r.l_CE, p.ce)
+    iso = p.ce.F_max * 1e-4 * fisom_v(r.l_CE, p.ce) + fpee_v(r.l_CE, p.ce)
     np.testing.assert_allclose(r.F_SEE, iso, rtol=1e-9)
     np.testing.assert_allclose(r.v_CE, 0.0, atol=1e-12)
     assert np.ptp(r.F_MTC) < 1e-9
@@ -297,7 +329,7 @@ def test_undamped_hyperbola_standard_piglet_is_well_posed(l_mtc):
     a = simulate_ice(comb, p, l_mtc, times=GRID, backend="compiled")
     b = simulate_ice(comb, p, l_mtc, times=GRID, backend="python")
     assert np.max(np.abs(a.F_MTC - b.F_MTC)) < 1e-4
-    margin = p.eccentric.F_e * p.ce.F_max * a.q * f_isom(a.l_CE, p.ce) - (a.F_SEE - a.F_PEE)
+    margin = p.eccentric.F_e * p.ce.F_max * a.q * fisom_v(a.l_CE, p.ce) - (a.F_SEE - a.F_PEE)
     assert margin.min() > 0
     i = PIGLET_LENGTHS.index(l_mtc)
     assert round(float(a.F_MTC[1090]), 3) == F_109["hatze"][i]
@@ -308,7 +340,7 @@ def test_python_backend_retries_rejected_stages():
     trajectory. The compiled kernel shrinks the step and goes on; the Python path must agree."""
     comb, p = make("hatze", "haeufle2014", "undamped", ce__F_PEE=0.5)
     a = simulate_ice(comb, p, 0.0677, times=GRID, backend="compiled")
-    margin = p.eccentric.F_e * p.ce.F_max * a.q * f_isom(a.l_CE, p.ce) - (a.F_SEE - a.F_PEE)
+    margin = p.eccentric.F_e * p.ce.F_max * a.q * fisom_v(a.l_CE, p.ce) - (a.F_SEE - a.F_PEE)
     assert margin.min() > 0  # the compiled trajectory is valid throughout
     b = simulate_ice(comb, p, 0.0677, times=GRID, backend="python")
     assert np.max(np.abs(a.F_MTC - b.F_MTC)) < 1e-4
@@ -378,10 +410,3 @@ def test_bad_dt():
     for dt in (0.0, -1e-3):
         with pytest.raises(ProtocolError, match="dt"):
             simulate_ice(comb, p, 0.06, dt=dt)
-
-
-def test_compiled_backend_refused_without_kernel(monkeypatch):
-    comb, p = make("zajac", "haeufle2014", "haeufle2014")
-    monkeypatch.setattr(type(comb.activation), "kernel", None)
-    with pytest.raises(SimulationError, match="no compiled kernel"):
-        simulate_ice(comb, p, 0.06, backend="compiled")

@@ -61,7 +61,7 @@ def listing(reg: "Registry") -> dict[str, Any]:
                 "version": prov.version if prov else None,
                 "citation": sm.citation,
                 "description": sm.description,
-                "compiled": sm.kernel is not None,
+                "laws": _declared_laws(sm),
                 "state_names": list(getattr(sm, "state_names", ())) if role == "activation"
                 else None,
                 "fitted_by_default": list(sm.fitted_by_default),
@@ -86,11 +86,22 @@ def listing(reg: "Registry") -> dict[str, Any]:
     }
 
 
+def _declared_laws(sm) -> list[str]:
+    """The laws a sub-model declares (optional closed forms included), or the problem."""
+    from ..errors import PluginError
+    from ..kernel.laws import laws_of
+
+    try:
+        return [name for name, f in laws_of(sm).items() if f is not None]
+    except PluginError as exc:
+        return [f"invalid: {exc}"]
+
+
 def _table(data: dict[str, Any]) -> str:
     out = []
     rows = [{"role": s["role"], "name": s["name"],
-             "package": f"{s['package']} {s['version']}", "compiled": "yes" if s["compiled"]
-             else "no (Python)", "citation": s["citation"]} for s in data["submodels"]]
+             "package": f"{s['package']} {s['version']}", "laws": ", ".join(s["laws"]),
+             "citation": s["citation"]} for s in data["submodels"]]
     out.append("Sub-models\n")
     out.append(format_table(rows))
     groups = [("ce (core)", data["core"]["parameters"], data["core"]["fitted_by_default"])]

@@ -58,8 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--output", "-o", metavar="FILE",
                    help="write to FILE (atomically) instead of stdout")
     p.add_argument("--backend", choices=("auto", "compiled", "python"), default="auto",
-                   help="compiled kernel, plain-Python path, or auto (compiled when every "
-                        "sub-model has a kernel)")
+                   help="the combination's compiled kernel (auto, compiled) or the same "
+                        "kernel source uncompiled (python: slow, for debugging)")
     p.set_defaults(func=run)
 
 
@@ -96,9 +96,7 @@ def run(args: argparse.Namespace) -> int:
     # round away the float noise of k·dt so the CSV says 0.15, not 0.15000000000000002
     times = np.round(protocol.times(args.dt), 12)
     times = times[times <= protocol.t_end]
-    backend = args.backend
-    if backend == "auto":
-        backend = "compiled" if comb.compiled else "python"
+    backend = "python" if args.backend == "python" else "compiled"
     res = simulate_ice(comb, params, args.l_mtc, protocol, times=times, backend=backend)
     cols = res.columns()
     if args.format == "json":

@@ -11,22 +11,25 @@ criteria are comparable.
 
 Switching times are parameters too (``switch.<trial>.t_on``, ``switch.<trial>.t_off``) inside a
 window around the nominal protocol, since the effective stimulation lags the recorded one (the
-electro-mechanical delay). A switching time touches one trial only; :meth:`FitProblem.jacobian`
-uses that structure and re-simulates just that trial for its column.
+electro-mechanical delay). A switching time touches one trial only; the forward model
+(:class:`musclebench.forward.ForwardModel`), which owns every simulation of the fit, uses that
+structure for the Jacobian and re-simulates just that trial for its column.
 """
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from .. import kernels
 from ..errors import FitError, MusclebenchError, ParameterError
+from ..forward import FreeParameter, ForwardModel, TrialSetup, model_free, switching_parameters
 from ..model.combination import Combination, ModelParameters
-from ..simulate import ATOL_L, ATOL_X, RTOL, Protocol, kernel_arrays, simulate_ice
+from ..simulate import MAX_STEPS, Protocol
+
+__all__ = ["FitProblem", "FreeParameter", "lmfit_name", "SWITCHING_MODES", "DEFAULT_WINDOW",
+           "WEIGHTINGS"]
 
 SWITCHING_MODES = ("per-trial", "shared", "fixed")
 #: Switching times are fitted within [nominal − 50 ms, nominal + 50 ms]. Recorded switch-off
@@ -34,24 +37,6 @@ SWITCHING_MODES = ("per-trial", "shared", "fixed")
 #: −20 ms limit was reached by half of the trials.
 DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
-#: Step budget of one ICE inside a fit: a parameter set whose ICE needs more steps counts as a
-#: failed evaluation. Damped built-ins need 100-300 steps; undamped ones near the eccentric
-#: asymptote become stiff (docs/model.md §5) and would otherwise dominate the run time.
-FIT_MAX_STEPS = 5_000
-_GROUP_INDEX = {"ce": 0, "activation": 1, "eccentric": 2, "series": 3}
-
-
-@dataclass(frozen=True)
-class FreeParameter:
-    """One fitted parameter: qualified name, start value, bounds, unit."""
-
-    name: str
-    value: float
-    lower: float
-    upper: float
-    unit: str
-    trial: Optional[int] = None  # switching time of this trial only
-    kind: str = "model"  # "model", "t_on" or "t_off"
 
 
 def lmfit_name(qualified: str) -> str:
@@ -79,11 +64,14 @@ class FitProblem:
         (before, after) [s]: switching times are fitted in [nominal − before, nominal + after].
     weighting
         ``"trial"`` (default) or ``"point"``, see the module docstring.
+    max_steps
+        Step budget of every ICE (a parameter vector needing more is a failed evaluation).
     """
 
     def __init__(self, dataset, combination: Combination, fit: Optional[Sequence[str]] = None,
                  fix: Optional[Mapping[str, float]] = None, switching: str = "per-trial",
-                 window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial"):
+                 window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
+                 max_steps: int = MAX_STEPS):
         if switching not in SWITCHING_MODES:
             raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
         if weighting not in WEIGHTINGS:
@@ -117,16 +105,8 @@ class FitProblem:
                     f"{' and '.join(both)} enter the model only as a product and cannot be "
                     "fitted together; fit one of them"
                 )
-        values = self.base.flat()
-        self.free: list[FreeParameter] = [
-            FreeParameter(n, values[n], specs[n].lower, specs[n].upper, specs[n].unit)
-            for n in names
-        ]
-        self.n_model = len(self.free)
-        self.free += self._switching_parameters()
-        self.names = [p.name for p in self.free]
         # sample times, data and weights
-        self.times = [np.asarray(t.time, float) for t in self.trials]
+        self.times = [np.ascontiguousarray(t.time, dtype=float) for t in self.trials]
         self.data = [np.asarray(t.force, float) for t in self.trials]
         n_total = sum(t.size for t in self.times)
         self.n_points = n_total
@@ -135,108 +115,48 @@ class FitProblem:
         else:
             w = [1.0] * len(self.trials)
         self.sqrt_w = [math.sqrt(x) for x in w]
-        self.offsets = np.cumsum([0] + [t.size for t in self.times])
         nominal = dataset.protocol
         self.t_end = [max(nominal.t_end, float(t[-1])) for t in self.times]
-        # fast path: parameter vectors for the compiled kernel
-        self._compiled = combination.compiled
-        self._arrays = kernel_arrays(self.base)
-        self._slots = []
-        for p in self.free[: self.n_model]:
-            group, _, field = p.name.partition(".")
-            model = combination.parameter_models()[group]
-            self._slots.append((_GROUP_INDEX[group], list(model.model_fields).index(field)))
-        self._out = [np.empty((len(kernels.ROWS), t.size)) for t in self.times]
+        setups = [TrialSetup(t.id, t.l_mtc, times, Protocol(nominal.t_on, nominal.t_off, t_end))
+                  for t, times, t_end in zip(self.trials, self.times, self.t_end)]
+        free = model_free(combination, self.base, names)
+        self.n_model = len(free)
+        free += switching_parameters(setups, switching, self.window)
+        self.forward = ForwardModel(combination, self.base, setups, free, max_steps=max_steps)
+        self.free: list[FreeParameter] = self.forward.free
+        self.names = self.forward.names
+        self.offsets = self.forward.offsets
         self.last_error: Optional[str] = None
 
-    # -- parameters ---------------------------------------------------------------------------
-    def _switching_parameters(self) -> list[FreeParameter]:
-        nominal = self.dataset.protocol
-        before, after = self.window
-        if self.switching == "fixed":
-            return []
-
-        def window(t0: float, kind: str, trial: Optional[int], name: str) -> FreeParameter:
-            return FreeParameter(name, t0, max(0.0, t0 - before), t0 + after, "s", trial, kind)
-
-        if self.switching == "shared":
-            return [window(nominal.t_on, "t_on", None, "switch.t_on"),
-                    window(nominal.t_off, "t_off", None, "switch.t_off")]
-        out = []
-        for i, trial in enumerate(self.trials):
-            out.append(window(nominal.t_on, "t_on", i, f"switch.{trial.id}.t_on"))
-            out.append(window(nominal.t_off, "t_off", i, f"switch.{trial.id}.t_off"))
-        return out
-
+    # -- parameters (delegated to the forward model) --------------------------------------------
     @property
     def x0(self) -> np.ndarray:
-        return np.array([p.value for p in self.free])
+        return self.forward.x0
 
     @property
     def lower(self) -> np.ndarray:
-        return np.array([p.lower for p in self.free])
+        return self.forward.lower
 
     @property
     def upper(self) -> np.ndarray:
-        return np.array([p.upper for p in self.free])
+        return self.forward.upper
 
     def protocols(self, x: np.ndarray) -> list[Protocol]:
         """The switching times of every trial at parameter vector ``x``."""
-        nominal = self.dataset.protocol
-        on = [nominal.t_on] * len(self.trials)
-        off = [nominal.t_off] * len(self.trials)
-        for p, v in zip(self.free[self.n_model:], x[self.n_model:]):
-            targets = range(len(self.trials)) if p.trial is None else (p.trial,)
-            for i in targets:
-                if p.kind == "t_on":
-                    on[i] = float(v)
-                else:
-                    off[i] = float(v)
-        return [Protocol(min(a, b), max(a, b), self.t_end[i])
-                for i, (a, b) in enumerate(zip(on, off))]
+        return self.forward.protocols(x)
 
     def model_parameters(self, x: np.ndarray) -> ModelParameters:
         """Validated model parameters at ``x`` (switching times excluded)."""
-        return self.base.replace({p.name: float(v) for p, v in zip(self.free, x[: self.n_model])})
+        return self.forward.model_parameters(x)
 
     def values(self, x: np.ndarray) -> dict[str, float]:
         """Every parameter (fixed and fitted, switching times included) by qualified name."""
-        out = self.model_parameters(x).flat()
-        out.update({p.name: float(v) for p, v in zip(self.free[self.n_model:], x[self.n_model:])})
-        return out
+        return self.forward.values(x)
 
     # -- simulation and residuals -----------------------------------------------------------
-    def _arrays_at(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        arrays = [a.copy() for a in self._arrays]
-        for (g, j), v in zip(self._slots, x[: self.n_model]):
-            arrays[g][j] = v
-        return tuple(arrays)
-
-    def simulate_trial(self, x: np.ndarray, i: int, arrays=None, protocol=None) -> np.ndarray:
+    def simulate_trial(self, x: np.ndarray, i: int) -> np.ndarray:
         """Model F_MTC at the sample times of trial ``i``; raises MusclebenchError on failure."""
-        protocol = protocol or self.protocols(x)[i]
-        trial = self.trials[i]
-        if self._compiled:
-            c, a, e, s = arrays if arrays is not None else self._arrays_at(x)
-            comb = self.combination
-            out = self._out[i]
-            status, tf, lf, qf, _ = kernels.simulate_kernel(
-                comb.activation.kernel, comb.eccentric.kernel, comb.series.kernel, c, a, e, s,
-                trial.l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, self.times[i],
-                RTOL, ATOL_L, ATOL_X, FIT_MAX_STEPS, out,
-            )
-            if status != kernels.OK:
-                # Re-run through the public simulator for its precise, typed error message.
-                simulate_ice(comb, self.model_parameters(x), trial.l_mtc, protocol,
-                             times=self.times[i], max_steps=FIT_MAX_STEPS)
-                raise MusclebenchError(f"simulation failed with status {status}")
-            return out[0].copy()
-        res = simulate_ice(self.combination, self.model_parameters(x), trial.l_mtc, protocol,
-                           times=self.times[i])
-        return res.F_MTC
-
-    def trial_residual(self, x: np.ndarray, i: int, arrays=None, protocol=None) -> np.ndarray:
-        return self.sqrt_w[i] * (self.simulate_trial(x, i, arrays, protocol) - self.data[i])
+        return self.forward.trial_forces(x, i)
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         """The weighted residual vector [N] at ``x``.
@@ -246,10 +166,8 @@ class FitProblem:
         MusclebenchError
             If the model cannot be simulated at ``x`` (ill-posed, stiff, invalid).
         """
-        arrays = self._arrays_at(x) if self._compiled else None
-        protocols = self.protocols(x)
-        return np.concatenate([self.trial_residual(x, i, arrays, protocols[i])
-                               for i in range(len(self.trials))])
+        forces = self.forward.forces(x)
+        return np.concatenate([w * (f - d) for w, f, d in zip(self.sqrt_w, forces, self.data)])
 
     def safe_residuals(self, x: np.ndarray) -> tuple[np.ndarray, Optional[str]]:
         """Residuals, or a large constant penalty and the reason if the model fails at ``x``."""
@@ -263,27 +181,13 @@ class FitProblem:
         return np.concatenate([np.full(t.size, scale * w) for t, w in zip(self.times, self.sqrt_w)])
 
     def jacobian(self, x: np.ndarray, r0: Optional[np.ndarray] = None) -> np.ndarray:
-        """Forward-difference Jacobian exploiting the block structure: a model parameter column
-        needs every trial, a switching-time column only its own trial."""
+        """Jacobian of the weighted residuals (the forward model's block-structured
+        forward-difference Jacobian of the forces, rows weighted)."""
         if r0 is None:
             r0, _ = self.safe_residuals(x)
-        J = np.zeros((r0.size, x.size))
-        lo, hi = self.lower, self.upper
-        for j, p in enumerate(self.free):
-            h = 1e-7 * max(abs(x[j]), 1e-3 * (hi[j] - lo[j]))
-            if p.kind != "model":
-                h = 1e-6
-            sign = 1.0 if x[j] + h <= hi[j] else -1.0
-            xp = x.copy()
-            xp[j] += sign * h
-            trials = range(len(self.trials)) if p.trial is None else (p.trial,)
-            arrays = self._arrays_at(xp) if self._compiled else None
-            protocols = self.protocols(xp)
-            for i in trials:
-                sl = slice(self.offsets[i], self.offsets[i + 1])
-                try:
-                    ri = self.trial_residual(xp, i, arrays, protocols[i])
-                except MusclebenchError:
-                    continue  # column part left at zero: the step left the feasible region
-                J[sl, j] = (ri - r0[sl]) / (sign * h)
+        f0 = [r0[self.offsets[i]:self.offsets[i + 1]] / w + d
+              for i, (w, d) in enumerate(zip(self.sqrt_w, self.data))]
+        J = self.forward.jacobian(x, f0)
+        for i, w in enumerate(self.sqrt_w):
+            J[self.offsets[i]:self.offsets[i + 1]] *= w
         return J

@@ -35,11 +35,6 @@ class Combination:
     def submodel(self, role: str) -> SubModel:
         return getattr(self, role)
 
-    @property
-    def compiled(self) -> bool:
-        """True if every role has a compiled kernel variant (fast path)."""
-        return all(self.submodel(r).kernel is not None for r in ROLES)
-
     def parameter_models(self) -> dict[str, type[ParameterSet]]:
         return {"ce": CEParameters, **{r: self.submodel(r).Parameters for r in ROLES}}
 
@@ -50,6 +45,14 @@ class Combination:
             for sp in specs(model):
                 out[f"{group}.{sp.name}"] = sp
         return out
+
+    def vector_index(self, qualified: str) -> int:
+        """Position of a parameter in :attr:`ModelParameters.vector`."""
+        names = list(self.specs())
+        try:
+            return names.index(qualified)
+        except ValueError:
+            raise ParameterError(f"{self.name} has no parameter {qualified!r}") from None
 
     def fitted_by_default(self) -> list[str]:
         names = [f"ce.{n}" for n in CE_FITTED_BY_DEFAULT]
@@ -115,17 +118,16 @@ class ModelParameters:
         return getattr(self, g)
 
     @cached_property
-    def vectors(self) -> tuple:
-        """Read-only float arrays of the ce, activation, eccentric and series values in field
-        order (the layout the compiled kernel reads)."""
+    def vector(self):
+        """Read-only float array of every value: the ce, activation, eccentric and series
+        groups, each in field order (the layout the composed kernel reads; positions by
+        :meth:`Combination.vector_index`)."""
         import numpy as np
 
-        out = []
-        for g in ("ce", "activation", "eccentric", "series"):
-            a = np.array(list(self.group(g).model_dump().values()), dtype=float)
-            a.flags.writeable = False
-            out.append(a)
-        return tuple(out)
+        a = np.array([v for g in GROUPS for v in self.group(g).model_dump().values()],
+                     dtype=float)
+        a.flags.writeable = False
+        return a
 
     def flat(self) -> dict[str, float]:
         """``{qualified name: value}`` for every parameter."""

@@ -1,11 +1,17 @@
-"""Element laws of the core model (docs/model.md §2) and the serial elastic element (§4).
+"""Element laws of the core model (docs/model.md §2): force–length, PEE, concentric Hill hyperbola.
+
+These laws are shared by every combination. They are written once, as plain scalar functions
+(``math`` only, parameters reached by name), and the kernel compiler composes them with the
+three sub-models of a combination exactly like a plugin's laws. Called directly they run as
+ordinary Python on floats, with ``ce`` either a :class:`CEParameters` instance or the kernel's
+parameter tuple.
 
 References: Haeufle et al. (2014) J Biomech 47:1531; Günther et al. (2007) Biol Cybern 97:63;
-van Soest & Bobbert (1993) Biol Cybern 69:195. All functions work on floats and on numpy arrays.
+van Soest & Bobbert (1993) Biol Cybern 69:195.
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
 from ..parameters import ParameterSet, param
 
@@ -30,54 +36,69 @@ class CEParameters(ParameterSet):
 CE_FITTED_BY_DEFAULT = ("A_rel0", "B_rel0")
 
 
-def f_isom(l_ce, ce: CEParameters):
+def power(x: float, n: float) -> float:
+    """``x**n`` for ``x >= 0``; the exponents of the presets (1.5, 2, 2.5, 3, 4) avoid ``pow``.
+
+    A helper for laws: the kernel compiler compiles it together with any law that calls it.
+    """
+    if n == 2.0:
+        return x * x
+    if n == 3.0:
+        return x * x * x
+    if n == 4.0:
+        y = x * x
+        return y * y
+    if n == 2.5:
+        return x * x * math.sqrt(x)
+    if n == 1.5:
+        return x * math.sqrt(x)
+    return x**n
+
+
+def f_isom(l_ce: float, ce) -> float:
     """Normalised isometric force–length relation F_isom(ℓ_CE) in [0, 1]."""
-    x = np.asarray(l_ce, dtype=float) / ce.l_opt - 1.0
-    des = np.exp(-np.abs(x / ce.dW_des) ** ce.nu_des)
-    asc = np.exp(-np.abs(x / ce.dW_asc) ** ce.nu_asc)
-    out = np.where(x >= 0.0, des, asc)
-    return out if out.ndim else float(out)
+    x = l_ce / ce.l_opt - 1.0
+    if x >= 0.0:
+        return math.exp(-power(abs(x / ce.dW_des), ce.nu_des))
+    return math.exp(-power(abs(x / ce.dW_asc), ce.nu_asc))
 
 
-def pee_stiffness(ce: CEParameters) -> float:
+def pee_stiffness(ce) -> float:
     """K_PEE [N m^-nu_PEE] so that F_PEE·F_max is reached at ℓ_CE = (1 + ΔW_des) ℓ_opt."""
-    return ce.F_PEE * ce.F_max / (ce.l_opt * (ce.dW_des + 1.0 - ce.L_PEE0)) ** ce.nu_PEE
+    return ce.F_PEE * ce.F_max / power(ce.l_opt * (ce.dW_des + 1.0 - ce.L_PEE0), ce.nu_PEE)
 
 
-def f_pee(l_ce, ce: CEParameters):
-    """Parallel elastic force [N]."""
-    stretch = np.maximum(np.asarray(l_ce, dtype=float) - ce.L_PEE0 * ce.l_opt, 0.0)
-    out = pee_stiffness(ce) * stretch**ce.nu_PEE
-    return out if np.ndim(out) else float(out)
+def f_pee(l_ce: float, ce) -> float:
+    """Parallel elastic force [N]: K_PEE (ℓ_CE − ℓ_PEE0)^ν_PEE beyond ℓ_PEE0 = L_PEE0 ℓ_opt."""
+    stretch = l_ce - ce.L_PEE0 * ce.l_opt
+    if stretch <= 0.0:
+        return 0.0
+    return pee_stiffness(ce) * power(stretch, ce.nu_PEE)
 
 
-def hill_constants(l_ce: float, q: float, ce: CEParameters) -> tuple[float, float]:
-    """Concentric Hill constants (A_rel, B_rel) modified by activity and length (docs/model.md §2)."""
+def hill_constants(l_ce: float, q: float, ce) -> tuple[float, float]:
+    """Concentric Hill constants (A_rel, B_rel [1/s]) modified by activity and length."""
     l_a = 1.0 if l_ce < ce.l_opt else f_isom(l_ce, ce)
     a_rel = l_a * ce.A_rel0 * (1.0 + 3.0 * q) / 4.0
     b_rel = ce.B_rel0 * (3.0 + 4.0 * q) / 7.0
     return a_rel, b_rel
 
 
-def f_ce_concentric(v: float, l_ce: float, q: float, ce: CEParameters) -> float:
+def hyperbola_force(v: float, qf: float, a_rel: float, b_rel: float, l_opt: float) -> float:
+    """Normalised CE force F/F_max on the Hill hyperbola (A, B) through (0, q F_isom)."""
+    return (qf + a_rel) / (1.0 - v / (l_opt * b_rel)) - a_rel
+
+
+def f_ce_concentric(v: float, l_ce: float, q: float, ce) -> float:
     """CE force [N] on the concentric branch (v ≤ 0)."""
-    fi = f_isom(l_ce, ce)
     a_rel, b_rel = hill_constants(l_ce, q, ce)
-    return ce.F_max * ((q * fi + a_rel) / (1.0 - v / (ce.l_opt * b_rel)) - a_rel)
+    return ce.F_max * hyperbola_force(v, q * f_isom(l_ce, ce), a_rel, b_rel, ce.l_opt)
 
 
-def v_max(ce: CEParameters) -> float:
+def v_max(ce) -> float:
     """Maximum shortening speed at q = 1, ℓ_CE ≤ ℓ_opt: ℓ_opt B_rel0 / A_rel0 [m/s]."""
     return ce.l_opt * ce.B_rel0 / ce.A_rel0
 
 
-def see_force(l_see, l_see0: float, du_nll: float, du_l: float, df_see0: float):
-    """Serial elastic force [N]: zero when slack, power law up to ℓ_nll, then linear (docs/model.md §4)."""
-    l_see = np.asarray(l_see, dtype=float)
-    l_nll = (1.0 + du_nll) * l_see0
-    nu = du_nll / du_l
-    k_nl = df_see0 / (du_nll * l_see0) ** nu
-    k_l = df_see0 / (du_l * l_see0)
-    stretch = np.maximum(l_see - l_see0, 0.0)
-    out = np.where(l_see < l_nll, k_nl * stretch**nu, df_see0 + k_l * (l_see - l_nll))
-    return out if out.ndim else float(out)
+#: The core laws the kernel compiler binds into every combination kernel, by kernel name.
+CORE_LAWS = {"f_isom": f_isom, "f_pee": f_pee, "hill_constants": hill_constants}

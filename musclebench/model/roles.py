@@ -1,21 +1,31 @@
-"""The plugin contract: one abstract class per sub-model role.
+"""The plugin contract: one class per sub-model role, whose laws are plain scalar functions.
 
 A sub-model is a small object with a ``name``, a pydantic ``Parameters`` model (see
-:func:`musclebench.param`) and the force or state law of its role. Plain Python is enough: the
-simulator integrates any combination. Built-ins additionally name a compiled ``kernel`` variant
-(see :mod:`musclebench.kernels`), which the simulator uses when all three roles of a combination
-have one; the Python methods stay the reference and are tested against the kernels.
+:func:`musclebench.param`) and the laws of its role, each a ``@staticmethod`` of floats (and
+tuples of floats) with parameters reached by name (``p.tau``, ``ce.F_max``). The kernel compiler
+(:mod:`musclebench.kernel`) composes the laws of one sub-model per role with the core laws of
+:mod:`musclebench.model.elements` into one compiled ICE kernel per combination; the same source
+also runs uncompiled. Built-in and third-party sub-models are treated identically: nothing in
+the core knows a sub-model by name. docs/plugins.md is the guide.
 """
 from __future__ import annotations
 
-from typing import ClassVar, Optional, Sequence
-
-import numpy as np
+from typing import Callable, ClassVar, Optional, Sequence
 
 from ..parameters import ParameterSet
-from .elements import CEParameters
 
 ROLES = ("activation", "eccentric", "series")
+
+#: The laws of each role: (name, required). An optional law left at ``None`` is derived by the
+#: core or replaced by a root solve (see each role class).
+LAWS: dict[str, tuple[tuple[str, bool], ...]] = {
+    "activation": (("initial_state", True), ("derivative", True), ("activity", True)),
+    "eccentric": (("force", False), ("hyperbola", False)),
+    "series": (("see_force", True), ("slack_length", True), ("damping", False),
+               ("sde_force", False)),
+}
+
+Law = Optional[Callable[..., object]]
 
 
 class SubModel:
@@ -34,8 +44,6 @@ class SubModel:
     exclusive
         Groups of parameters that enter the model only as a product and must never be fitted
         together (e.g. Hatze's ``c`` and ``eta``).
-    kernel
-        Compiled-kernel variant id, or ``None`` for plain Python.
     citation
         Short reference shown in listings.
     """
@@ -45,7 +53,6 @@ class SubModel:
     Parameters: type[ParameterSet] = ParameterSet
     fitted_by_default: Sequence[str] = ()
     exclusive: Sequence[Sequence[str]] = ()
-    kernel: Optional[int] = None
     citation: str = ""
     description: str = ""
 
@@ -54,75 +61,64 @@ class SubModel:
 
 
 class ActivationModel(SubModel):
-    """Activation dynamics: stimulation σ(t) → activity q.
+    """Activation dynamics: stimulation σ(t) → activity q, with any number of states.
 
-    Subclasses define ``state_names``, :meth:`initial_state`, :meth:`derivative` and
-    :meth:`activity`. The state must be at rest for σ = 0 at its initial value.
+    Laws (``@staticmethod``; ``x`` is a tuple with one float per entry of ``state_names``):
+
+    ``initial_state(p) -> tuple``
+        The state at t = 0, at rest for σ = 0.
+    ``derivative(x, sigma, l_ce, ce, p) -> tuple``
+        d(state)/dt for stimulation σ ∈ {0, 1}.
+    ``activity(x, l_ce, ce, p) -> float``
+        Activity q in (0, 1].
     """
 
     role: ClassVar[str] = "activation"
     state_names: Sequence[str] = ("q",)
-
-    def initial_state(self, p: ParameterSet) -> np.ndarray:
-        """State at t = 0 (before stimulation)."""
-        raise NotImplementedError
-
-    def derivative(
-        self, state: np.ndarray, sigma: float, l_ce: float, ce: CEParameters, p: ParameterSet
-    ) -> np.ndarray:
-        """d(state)/dt."""
-        raise NotImplementedError
-
-    def activity(self, state: np.ndarray, l_ce: float, ce: CEParameters, p: ParameterSet) -> float:
-        """Activity q in (0, 1]."""
-        raise NotImplementedError
+    initial_state: Law = None
+    derivative: Law = None
+    activity: Law = None
 
 
 class EccentricBranch(SubModel):
-    """CE force for lengthening (v > 0).
+    """CE force for lengthening (v > 0), continuous with the concentric branch at v = 0.
 
-    It must be continuous with the concentric branch at v = 0 (F = F_max q F_isom) and increase
-    with v. ``force`` returns F_CE / F_max.
+    Define one of (``@staticmethod``):
+
+    ``force(v, q, fisom, a_rel, b_rel, ce, p) -> float``
+        F_CE / F_max at lengthening speed v > 0 [m/s]; equals ``q*fisom`` at v = 0 and increases
+        with v. The CE velocity is then found by a safeguarded root solve.
+    ``hyperbola(q, fisom, a_rel, b_rel, ce, p) -> (A_rel_e, B_rel_e)``
+        For a Hill hyperbola: its constants. The core derives the force from them and uses the
+        closed-form CE velocity where the series element allows it.
     """
 
     role: ClassVar[str] = "eccentric"
-
-    def force(
-        self, v: float, q: float, fisom: float, a_rel: float, b_rel: float,
-        ce: CEParameters, p: ParameterSet,
-    ) -> float:
-        """Normalised eccentric CE force F_CE/F_max at lengthening speed v > 0 [m/s]."""
-        raise NotImplementedError
-
-    def hyperbola(
-        self, q: float, fisom: float, a_rel: float, b_rel: float, p: ParameterSet
-    ) -> Optional[tuple[float, float]]:
-        """(A_rel,e, B_rel,e) if the branch is a Hill hyperbola (enables the closed-form velocity),
-        else ``None``."""
-        return None
+    force: Law = None
+    hyperbola: Law = None
 
 
 class SeriesElement(SubModel):
-    """Serial elastic element (SEE) and serial damping element (SDE)."""
+    """Serial elastic element (SEE) and serial damping element (SDE).
+
+    Laws (``@staticmethod``):
+
+    ``see_force(l_see, p) -> float``
+        SEE force [N], non-decreasing in ℓ_SEE.
+    ``slack_length(p) -> float``
+        Largest SEE length with zero force [m].
+
+    and one of
+
+    ``damping(ce, p) -> (d_max, R_SE)``
+        For F_SDE = d_max((1 − R_SE)(F_CE + F_PEE)/F_max + R_SE)·(v_MTC − v_CE) (``(0.0, 1.0)``:
+        no damping); enables the closed-form CE velocity.
+    ``sde_force(dv, f_ce_pee, ce, p) -> float``
+        Any other SDE law, F_SDE [N] at SEE elongation rate ``dv`` and F_CE + F_PEE.
+    """
 
     role: ClassVar[str] = "series"
-
-    def see_force(self, l_see: float, p: ParameterSet) -> float:
-        """SEE force [N] at SEE length ``l_see`` [m]."""
-        raise NotImplementedError
-
-    def slack_length(self, p: ParameterSet) -> float:
-        """Largest SEE length with zero force [m]."""
-        raise NotImplementedError
-
-    def sde_force(
-        self, dv: float, f_ce_pee: float, ce: CEParameters, p: ParameterSet
-    ) -> float:
-        """SDE force [N] for the SEE elongation rate ``dv = v_MTC - v_CE`` and the force
-        ``f_ce_pee = F_CE + F_PEE``."""
-        raise NotImplementedError
-
-    def damping(self, ce: CEParameters, p: ParameterSet) -> Optional[tuple[float, float]]:
-        """(d_max [N s/m], R_SE) if F_SDE = d_max((1 − R_SE)(F_CE + F_PEE)/F_max + R_SE)·dv,
-        enabling the closed-form velocity; ``(0.0, 1.0)`` for no damping; ``None`` otherwise."""
-        return None
+    see_force: Law = None
+    slack_length: Law = None
+    damping: Law = None
+    sde_force: Law = None

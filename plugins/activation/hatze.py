@@ -3,10 +3,8 @@
 State γ (normalised free Ca²⁺), dγ/dt = m(σ − γ);
 q = (q0 + (ργ)^ν) / (1 + (ργ)^ν), ρ(ℓ_CE) = c η (k − 1)/(k − ℓ_CE/ℓ_opt) · ℓ_CE/ℓ_opt.
 """
-import numpy as np
-
 from musclebench import ActivationModel, ParameterSet, hookimpl, param
-from musclebench.kernels import ACT_HATZE
+from musclebench.model.elements import power
 
 
 class HatzeParameters(ParameterSet):
@@ -24,20 +22,23 @@ class Hatze(ActivationModel):
     state_names = ("gamma",)
     fitted_by_default = ("m", "c", "k", "nu", "q0")
     exclusive = (("c", "eta"),)
-    kernel = ACT_HATZE
     citation = "Hatze 1977; Rockenfeller et al. 2015"
     description = "Hatze Ca2+ dynamics with length-dependent activity"
 
-    def initial_state(self, p):
-        return np.zeros(1)
+    @staticmethod
+    def initial_state(p):
+        return (0.0,)
 
-    def derivative(self, state, sigma, l_ce, ce, p):
-        return np.array([p.m * (sigma - state[0])])
+    @staticmethod
+    def derivative(x, sigma, l_ce, ce, p):
+        return (p.m * (sigma - x[0]),)
 
-    def activity(self, state, l_ce, ce, p):
+    @staticmethod
+    def activity(x, l_ce, ce, p):
         rel = l_ce / ce.l_opt
         rho = p.c * p.eta * (p.k - 1.0) / (p.k - rel) * rel
-        g = (rho * max(state[0], 0.0)) ** p.nu
+        # an integrator can undershoot γ slightly below 0 at rest; (ργ)^ν needs γ ≥ 0
+        g = power(rho * max(x[0], 0.0), p.nu)
         return (p.q0 + g) / (1.0 + g)
 
 

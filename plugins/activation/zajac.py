@@ -2,10 +2,7 @@
 
 dq/dt = [σ − σ(1 − β)(q − q0) − β(q − q0)] / τ; deactivation time constant τ/β.
 """
-import numpy as np
-
 from musclebench import ActivationModel, ParameterSet, hookimpl, param
-from musclebench.kernels import ACT_ZAJAC
 
 
 class ZajacParameters(ParameterSet):
@@ -19,19 +16,21 @@ class Zajac(ActivationModel):
     Parameters = ZajacParameters
     state_names = ("q",)
     fitted_by_default = ("q0", "tau", "beta")
-    kernel = ACT_ZAJAC
     citation = "Zajac 1989; Kleinbach et al. 2017"
     description = "first-order activation, deactivation time constant tau/beta"
 
-    def initial_state(self, p):
-        return np.array([p.q0])
+    @staticmethod
+    def initial_state(p):
+        return (p.q0,)
 
-    def derivative(self, state, sigma, l_ce, ce, p):
-        dq = state[0] - p.q0
-        return np.array([(sigma - sigma * (1.0 - p.beta) * dq - p.beta * dq) / p.tau])
+    @staticmethod
+    def derivative(x, sigma, l_ce, ce, p):
+        dq = x[0] - p.q0
+        return ((sigma - sigma * (1.0 - p.beta) * dq - p.beta * dq) / p.tau,)
 
-    def activity(self, state, l_ce, ce, p):
-        return state[0]
+    @staticmethod
+    def activity(x, l_ce, ce, p):
+        return x[0]
 
 
 @hookimpl

@@ -1,9 +1,10 @@
 """Eccentric Hill hyperbola of van Soest & Bobbert (1993) as in Haeufle et al. (2014).
 
 B_rel,e = q F_isom (1 − F_e)/(q F_isom + A_rel) · B_rel/S_e,  A_rel,e = −F_e q F_isom.
+The branch declares its hyperbola constants; the core derives the force from them and solves
+the force equilibrium in closed form (docs/model.md §5).
 """
 from musclebench import EccentricBranch, ParameterSet, hookimpl, param
-from musclebench.kernels import ECC_HYPERBOLA
 
 
 class EccentricParameters(ParameterSet):
@@ -15,18 +16,14 @@ class Haeufle2014(EccentricBranch):
     name = "haeufle2014"
     Parameters = EccentricParameters
     fitted_by_default = ("S_e", "F_e")
-    kernel = ECC_HYPERBOLA
     citation = "van Soest & Bobbert 1993; Haeufle et al. 2014"
     description = "eccentric Hill hyperbola"
 
-    def hyperbola(self, q, fisom, a_rel, b_rel, p):
+    @staticmethod
+    def hyperbola(q, fisom, a_rel, b_rel, ce, p):
         qf = q * fisom
         b_e = qf * (1.0 - p.F_e) / (qf + a_rel) * b_rel / p.S_e
         return -p.F_e * qf, b_e
-
-    def force(self, v, q, fisom, a_rel, b_rel, ce, p):
-        a_e, b_e = self.hyperbola(q, fisom, a_rel, b_rel, p)
-        return (q * fisom + a_e) / (1.0 - v / (ce.l_opt * b_e)) - a_e
 
 
 @hookimpl

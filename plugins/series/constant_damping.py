@@ -1,6 +1,5 @@
 """SEE with force-independent serial damping: F_SDE = d_max (v_MTC − v_CE)."""
 from musclebench import hookimpl, param
-from musclebench.kernels import SER_CONSTANT_DAMPED
 
 from ._see import SEEBase, SEEParameters, d_max
 
@@ -13,15 +12,12 @@ class ConstantDamping(SEEBase):
     name = "constant-damping"
     Parameters = ConstantDampingParameters
     fitted_by_default = ("D_SE",)
-    kernel = SER_CONSTANT_DAMPED
     citation = "linear serial damping (cf. Günther et al. 2007)"
     description = "nonlinear SEE with constant serial damping"
 
-    def damping(self, ce, p):
+    @staticmethod
+    def damping(ce, p):
         return d_max(p.D_SE, ce), 1.0
-
-    def sde_force(self, dv, f_ce_pee, ce, p):
-        return d_max(p.D_SE, ce) * dv
 
 
 @hookimpl

@@ -3,7 +3,6 @@
 F_SDE = d_max [(1 − R_SE)(F_CE + F_PEE)/F_max + R_SE] (v_MTC − v_CE).
 """
 from musclebench import hookimpl, param
-from musclebench.kernels import SER_FORCE_DAMPED
 
 from ._see import SEEBase, SEEParameters, d_max
 
@@ -17,15 +16,12 @@ class Haeufle2014Series(SEEBase):
     name = "haeufle2014"
     Parameters = DampedParameters
     fitted_by_default = ("D_SE", "R_SE")
-    kernel = SER_FORCE_DAMPED
     citation = "Haeufle et al. 2014"
     description = "nonlinear SEE with force-dependent serial damping"
 
-    def damping(self, ce, p):
+    @staticmethod
+    def damping(ce, p):
         return d_max(p.D_SE, ce), p.R_SE
-
-    def sde_force(self, dv, f_ce_pee, ce, p):
-        return d_max(p.D_SE, ce) * ((1.0 - p.R_SE) * f_ce_pee / ce.F_max + p.R_SE) * dv
 
 
 @hookimpl

@@ -1,0 +1,237 @@
+"""The forward model: simulated forces, and their block-structured Jacobian, at a parameter vector.
+
+One :class:`ForwardModel` owns every call into a combination's compiled kernel for a set of
+trials: which model parameters are free (the rest stay at the base values), how switching
+times are parameterised (per trial, shared, or nominal), one step budget, and one
+finite-difference Jacobian. The fit (:mod:`musclebench.fit.problem`), the sensitivity and
+experiment-design analyses, the EMD refits and the report's model curves all go through it, so
+there is one place that knows how to simulate "at x".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .errors import MusclebenchError
+from .kernel import status as st
+from .kernel.compose import kernel_for
+from .model.combination import Combination, ModelParameters
+from .simulate import COLUMNS, MAX_STEPS, RTOL, ICEResult, Protocol, run_kernel, simulate_ice
+from .simulate import status_error
+
+
+@dataclass(frozen=True)
+class TrialSetup:
+    """What the forward model needs of one trial: length, sample times, nominal protocol."""
+
+    label: str
+    l_mtc: float
+    times: np.ndarray
+    protocol: Protocol
+
+
+@dataclass(frozen=True)
+class FreeParameter:
+    """One free entry of x: qualified name, start value, bounds, unit.
+
+    ``kind`` is ``"model"`` for a model parameter, ``"t_on"`` or ``"t_off"`` for a switching
+    time, which belongs to trial ``trial`` only (``None``: shared by every trial).
+    """
+
+    name: str
+    value: float
+    lower: float
+    upper: float
+    unit: str
+    trial: Optional[int] = None
+    kind: str = "model"
+
+
+#: Relative forward-difference step of model parameters (× max(|x|, 1e-3 · bound range)).
+FD_REL_STEP = 1e-7
+#: Forward-difference step of switching times [s].
+FD_SWITCH_STEP = 1e-6
+
+
+class ForwardModel:
+    """Forces of ``combination`` at the trials for a parameter vector x.
+
+    Parameters
+    ----------
+    combination, base
+        The model and the values of every parameter not in x.
+    trials
+        The trials (:class:`TrialSetup`), each with its own nominal protocol.
+    free
+        The entries of x: the free model parameters first, then switching times.
+    max_steps
+        Step budget of every ICE; a parameter vector needing more fails.
+    backend
+        ``"compiled"`` (default) or ``"python"`` (the same kernel uncompiled).
+    """
+
+    def __init__(self, combination: Combination, base: ModelParameters,
+                 trials: Sequence[TrialSetup], free: Sequence[FreeParameter],
+                 max_steps: int = MAX_STEPS, rtol: float = RTOL, backend: str = "compiled"):
+        self.combination = combination
+        self.base = base
+        self.trials = list(trials)
+        self.free = list(free)
+        kinds = [p.kind for p in self.free]
+        self.n_model = kinds.index("t_on") if "t_on" in kinds else len(kinds)
+        if any(k != "model" for k in kinds[: self.n_model]) or any(
+                k == "model" for k in kinds[self.n_model:]):
+            raise ValueError("free model parameters must come before switching times")
+        self.names = [p.name for p in self.free]
+        self.max_steps = int(max_steps)
+        self.rtol = float(rtol)
+        self.kernel = kernel_for(combination, compiled=backend != "python")
+        self._p0 = np.array(base.vector)
+        self._index = np.array([combination.vector_index(p.name)
+                                for p in self.free[: self.n_model]], dtype=int)
+        self._rows = len(COLUMNS) - 1 + self.kernel.n_state
+        self._out = [np.empty((self._rows, t.times.size)) for t in self.trials]
+        self._info = np.zeros(st.INFO_SIZE)
+        self.offsets = np.cumsum([0] + [t.times.size for t in self.trials])
+
+    # -- parameters ------------------------------------------------------------------------
+    @property
+    def x0(self) -> np.ndarray:
+        return np.array([p.value for p in self.free])
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([p.lower for p in self.free])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([p.upper for p in self.free])
+
+    def parameter_vector(self, x: np.ndarray) -> np.ndarray:
+        """The kernel's parameter vector at x (no validation: x is within bounds in a fit)."""
+        p = self._p0.copy()
+        p[self._index] = x[: self.n_model]
+        return p
+
+    def model_parameters(self, x: np.ndarray) -> ModelParameters:
+        """Validated model parameters at x (switching times excluded)."""
+        return self.base.replace({p.name: float(v)
+                                  for p, v in zip(self.free, x[: self.n_model])})
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        """Every parameter (fixed and free, switching times included) by qualified name."""
+        out = self.model_parameters(x).flat()
+        out.update({p.name: float(v) for p, v in zip(self.free[self.n_model:], x[self.n_model:])})
+        return out
+
+    def protocols(self, x: np.ndarray) -> list[Protocol]:
+        """The switching times of every trial at x."""
+        on = [t.protocol.t_on for t in self.trials]
+        off = [t.protocol.t_off for t in self.trials]
+        for p, v in zip(self.free[self.n_model:], x[self.n_model:]):
+            targets = range(len(self.trials)) if p.trial is None else (p.trial,)
+            for i in targets:
+                if p.kind == "t_on":
+                    on[i] = float(v)
+                else:
+                    off[i] = float(v)
+        return [Protocol(min(a, b), max(a, b), t.protocol.t_end)
+                for a, b, t in zip(on, off, self.trials)]
+
+    # -- forces ----------------------------------------------------------------------------
+    def trial_forces(self, x: np.ndarray, i: int, p: Optional[np.ndarray] = None,
+                     protocol: Optional[Protocol] = None) -> np.ndarray:
+        """F_MTC [N] of trial ``i`` at its sample times.
+
+        Raises
+        ------
+        MusclebenchError
+            The typed simulation error (ill-posed, step budget, a law's invalid value).
+        """
+        p = self.parameter_vector(x) if p is None else p
+        protocol = protocol or self.protocols(x)[i]
+        trial = self.trials[i]
+        out = self._out[i]
+        status = run_kernel(self.kernel, self.combination, p, trial.l_mtc, protocol,
+                            trial.times, self.rtol, self.max_steps, out, self._info)
+        if status != st.OK:
+            raise status_error(self.combination, self.kernel, status, self._info, trial.l_mtc,
+                               self.max_steps)
+        return out[0].copy()
+
+    def forces(self, x: np.ndarray) -> list[np.ndarray]:
+        """F_MTC of every trial at x."""
+        p = self.parameter_vector(x)
+        prots = self.protocols(x)
+        return [self.trial_forces(x, i, p, prots[i]) for i in range(len(self.trials))]
+
+    def simulate(self, x: np.ndarray, i: int, times: Optional[Sequence[float]] = None
+                 ) -> ICEResult:
+        """Every output of trial ``i`` at x, at ``times`` (default: the trial's sample times;
+        for example a dense grid for figures)."""
+        t = self.trials[i].times if times is None else np.asarray(times, float)
+        return simulate_ice(self.combination, self.model_parameters(x), self.trials[i].l_mtc,
+                            self.protocols(x)[i], times=t, rtol=self.rtol,
+                            max_steps=self.max_steps,
+                            backend="compiled" if self.kernel.compiled else "python")
+
+    def jacobian(self, x: np.ndarray, f0: Sequence[np.ndarray]) -> np.ndarray:
+        """Forward-difference ∂F/∂x (stacked trials × entries of x), using the structure: a
+        model-parameter column needs every trial, a switching-time column only its own trial.
+        Steps go inwards at an upper bound; a trial that cannot be simulated at the step leaves
+        its part of the column at zero (the step left the feasible region)."""
+        J = np.zeros((int(self.offsets[-1]), x.size))
+        lo, hi = self.lower, self.upper
+        for j, par in enumerate(self.free):
+            if par.kind == "model":
+                h = FD_REL_STEP * max(abs(x[j]), 1e-3 * (hi[j] - lo[j]))
+            else:
+                h = FD_SWITCH_STEP
+            sign = 1.0 if x[j] + h <= hi[j] else -1.0
+            xp = x.copy()
+            xp[j] += sign * h
+            trials = range(len(self.trials)) if par.trial is None else (par.trial,)
+            p = self.parameter_vector(xp)
+            prots = self.protocols(xp)
+            for i in trials:
+                try:
+                    fi = self.trial_forces(xp, i, p, prots[i])
+                except MusclebenchError:
+                    continue
+                sl = slice(self.offsets[i], self.offsets[i + 1])
+                J[sl, j] = (fi - f0[i]) / (sign * h)
+        return J
+
+
+def switching_parameters(trials: Sequence[TrialSetup], mode: str,
+                         window: tuple[float, float]) -> list[FreeParameter]:
+    """Free switching times: ``"per-trial"`` (``switch.<label>.t_on`` / ``.t_off``),
+    ``"shared"`` (``switch.t_on``, ``switch.t_off``) or ``"fixed"`` (none), each within
+    [nominal − window[0], nominal + window[1]] (and not before t = 0)."""
+    before, after = window
+    if mode == "fixed":
+        return []
+
+    def win(t0: float, kind: str, trial: Optional[int], name: str) -> FreeParameter:
+        return FreeParameter(name, t0, max(0.0, t0 - before), t0 + after, "s", trial, kind)
+
+    if mode == "shared":
+        nominal = trials[0].protocol
+        return [win(nominal.t_on, "t_on", None, "switch.t_on"),
+                win(nominal.t_off, "t_off", None, "switch.t_off")]
+    out = []
+    for i, t in enumerate(trials):
+        out.append(win(t.protocol.t_on, "t_on", i, f"switch.{t.label}.t_on"))
+        out.append(win(t.protocol.t_off, "t_off", i, f"switch.{t.label}.t_off"))
+    return out
+
+
+def model_free(combination: Combination, base: ModelParameters, names: Sequence[str]
+               ) -> list[FreeParameter]:
+    """Free-parameter entries for model parameters ``names`` at their base values and bounds."""
+    specs = combination.specs()
+    values = base.flat()
+    return [FreeParameter(n, values[n], specs[n].lower, specs[n].upper, specs[n].unit)
+            for n in names]

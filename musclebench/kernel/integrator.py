@@ -1,0 +1,541 @@
+"""Integration of one ICE: explicit Dormand–Prince 5(4) with automatic switch to a stiff
+Radau method, dense output at the sample times, and the output assembly.
+
+Compiled once for every combination (numba, cached on disk): a combination enters only through
+the four first-class functions its composed kernel provides (:mod:`musclebench.kernel.interface`)
+— ``rhs`` (dy/dt and the CE velocity), ``outputs`` (every output at a state), ``initial`` (the
+static equilibrium at rest) and ``activity`` — over the state y = (ℓ_CE, activation states...).
+Nothing here names a sub-model.
+
+- **Explicit method**: Dormand & Prince (1980) 5(4) with step-size control and its quartic
+  dense output (Shampine 1986), integrated piecewise between the switching times so that no step
+  crosses a discontinuity of the stimulation. A trial stage without force equilibrium (beyond
+  the eccentric asymptote of an undamped model) rejects the step.
+- **Stiffness switch**: the test of Hairer & Wanner (DOPRI5: h·‖Δf‖/‖Δy‖ > 3.25 on 15 accepted
+  steps out of a run) detects steps limited by stability rather than accuracy — undamped series
+  elements near the eccentric asymptote (docs/model.md §5). The rest of that segment is then
+  integrated by the L-stable 3-stage Radau IIA method of order 5 (Hairer & Wanner 1996) with
+  simplified Newton iterations, a finite-difference Jacobian at every step, the embedded
+  error estimate and the collocation polynomial as dense output. (Linearly implicit Rosenbrock
+  methods were tried: the velocity is so nonlinear in ℓ_CE there that they needed 10⁴–10⁵
+  steps, against 10²–10³ for Radau.)
+"""
+import math
+
+import numpy as np
+from numba import types as nt
+
+from .jit import array_ptr, njit
+from .status import (
+    ILL_POSED, INFO_L, INFO_Q, INFO_RHS, INFO_SIZE, INFO_STEPS, INFO_STIFF_STEPS, INFO_T,
+    INFO_VALUE, NO_EQUILIBRIUM, OK, STEP_BUDGET, STEP_FAILURE,
+)
+
+_ARR = nt.float64[::1]
+_PTR = nt.CPointer(nt.float64)
+#: Signatures of the combination functions (see musclebench.kernel.interface). Pointers: the
+#: state y, the parameter vector p, outputs; ``res`` receives (v_CE, offending value).
+RHS_SIG = nt.int64(_PTR, nt.float64, nt.float64, _PTR, nt.float64, _PTR, _PTR)
+OUTPUTS_SIG = nt.int64(_PTR, nt.float64, _PTR, nt.float64, _PTR, _PTR)
+INITIAL_SIG = nt.int64(nt.float64, _PTR, _PTR, _PTR)
+ACTIVITY_SIG = nt.float64(_PTR, _PTR)
+
+_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+])
+_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+_P = np.array([
+    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+])
+
+# Radau IIA, 3 stages, order 5 (Hairer & Wanner 1996, Solving ODEs II, §IV.8): the
+# collocation tableau, the order-3 embedded error estimate and the cubic collocation
+# polynomial of the dense output (the constants of scipy.integrate.Radau).
+_S6 = math.sqrt(6.0)
+_RC = np.array([(4.0 - _S6) / 10.0, (4.0 + _S6) / 10.0, 1.0])
+_RA = np.array([
+    [(88.0 - 7.0 * _S6) / 360.0, (296.0 - 169.0 * _S6) / 1800.0, (-2.0 + 3.0 * _S6) / 225.0],
+    [(296.0 + 169.0 * _S6) / 1800.0, (88.0 + 7.0 * _S6) / 360.0, (-2.0 - 3.0 * _S6) / 225.0],
+    [(16.0 - _S6) / 36.0, (16.0 + _S6) / 36.0, 1.0 / 9.0],
+])
+_RE = np.array([-13.0 - 7.0 * _S6, -13.0 + 7.0 * _S6, -1.0]) / 3.0
+_RMU = 3.0 + 3.0 ** (2.0 / 3.0) - 3.0 ** (1.0 / 3.0)
+_RP = np.array([
+    [13.0 / 3.0 + 7.0 * _S6 / 3.0, -23.0 / 3.0 - 22.0 * _S6 / 3.0, 10.0 / 3.0 + 5.0 * _S6],
+    [13.0 / 3.0 - 7.0 * _S6 / 3.0, -23.0 / 3.0 + 22.0 * _S6 / 3.0, 10.0 / 3.0 - 5.0 * _S6],
+    [1.0 / 3.0, -8.0 / 3.0, 10.0 / 3.0],
+])
+_NEWTON_MAXITER = 6
+
+# Stiffness detection (Hairer & Wanner, DOPRI5)
+_STIFF_HLAMB = 3.25
+_STIFF_COUNT = 15
+_NONSTIFF_RESET = 6
+
+
+@njit(cache=True)
+def _fail(info, status, t, y, value, activity, p):
+    info[INFO_T] = t
+    info[INFO_L] = y[0]
+    q = math.nan
+    if y[0] > 0.0:
+        q = activity(array_ptr(y), array_ptr(p))
+    info[INFO_Q] = q
+    info[INFO_VALUE] = value
+    return status
+
+
+@njit(cache=True)
+def _norm(err, y0, y1, rtol, atol):
+    s = 0.0
+    for i in range(err.shape[0]):
+        sc = atol[i] + rtol * max(abs(y0[i]), abs(y1[i]))
+        s += (err[i] / sc) ** 2
+    return math.sqrt(s / err.shape[0])
+
+
+@njit(cache=True)
+def _lu(M, piv):
+    """In-place LU factorisation with partial pivoting of a small dense matrix; False if
+    singular."""
+    n = M.shape[0]
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        piv[k] = p
+        if M[p, k] == 0.0:
+            return False
+        if p != k:
+            for j in range(n):
+                tmp = M[k, j]
+                M[k, j] = M[p, j]
+                M[p, j] = tmp
+        for i in range(k + 1, n):
+            M[i, k] /= M[k, k]
+            for j in range(k + 1, n):
+                M[i, j] -= M[i, k] * M[k, j]
+    return True
+
+
+@njit(cache=True)
+def _lu_solve(M, piv, b):
+    n = M.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        for j in range(i):
+            b[i] -= M[i, j] * b[j]
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            b[i] -= M[i, j] * b[j]
+        b[i] /= M[i, i]
+
+
+@njit(cache=True)
+def _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info):
+    """Forward-difference Jacobian of the right-hand side at y (f0 = f(y)); a perturbation
+    without force equilibrium is taken backwards. Returns the status."""
+    ny = y.shape[0]
+    for k in range(ny):
+        dk = 1.49e-8 * max(abs(y[k]), 1e3 * atol[k])
+        for i in range(ny):
+            yt[i] = y[i]
+        yt[k] = y[k] + dk
+        st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+        info[INFO_RHS] += 1
+        if st == ILL_POSED:
+            dk = -dk
+            yt[k] = y[k] + dk
+            st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+            info[INFO_RHS] += 1
+        if st != OK:
+            return st
+        for i in range(ny):
+            J[i, k] = (ft[i] - f0[i]) / dk
+    return OK
+
+
+@njit(cache=True)
+def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times,
+                  ys, j, info, h):
+    """Integrate from t to t1 (same stimulation) with the 3-stage Radau IIA method; ``f0`` =
+    f(y). Simplified Newton iterations on the collocation system (3·ny unknowns, Jacobian
+    recomputed every step) handle the strong nonlinearity near the eccentric asymptote, where
+    linearly implicit (Rosenbrock) methods need tiny steps. Updates y in place. Returns
+    (status, j)."""
+    pp = array_ptr(p)
+    res = np.empty(2)
+    rp = array_ptr(res)
+    ny = y.shape[0]
+    m = 3 * ny
+    n = times.shape[0]
+    J = np.empty((ny, ny))
+    M = np.empty((m, m))
+    piv = np.empty(m, dtype=np.int64)
+    Me = np.empty((ny, ny))
+    pive = np.empty(ny, dtype=np.int64)
+    Z = np.zeros((3, ny))
+    F = np.empty((3, ny))
+    dZ = np.empty(m)
+    yt = np.empty(ny)
+    ft = np.empty(ny)
+    fn = np.empty(ny)
+    yn = np.empty(ny)
+    err = np.empty(ny)
+    scale = np.empty(ny)
+    newton_tol = max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, math.sqrt(rtol)))
+    Q = np.empty((ny, 3))  # collocation polynomial of the last accepted step
+    y_old = np.empty(ny)
+    h_old = 0.0
+    v = f0[0]
+    have_jac = False
+    rejected = False
+    while t < t1:
+        if t + h >= t1 or t1 - (t + h) < 1e-12:
+            h = t1 - t
+        if h < 1e-14:
+            return _fail(info, STEP_FAILURE, t, y, 0.0, activity, p), j
+        if not have_jac:
+            st = _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info)
+            if st != OK:
+                return _fail(info, st, t, y, res[1], activity, p), j
+            have_jac = True
+        # Newton matrix I - h (A ⊗ J) and the error-estimate matrix MU/h I - J
+        for a in range(3):
+            for b in range(3):
+                for i in range(ny):
+                    for k in range(ny):
+                        M[a * ny + i, b * ny + k] = -h * _RA[a, b] * J[i, k]
+        for i in range(m):
+            M[i, i] += 1.0
+        for i in range(ny):
+            for k in range(ny):
+                Me[i, k] = -J[i, k]
+            Me[i, i] += _RMU / h
+            scale[i] = atol[i] + rtol * abs(y[i])
+        if not (_lu(M, piv) and _lu(Me, pive)):
+            h *= 0.5
+            continue
+        # start Newton from the previous step's collocation polynomial, extrapolated
+        for a in range(3):
+            x = 1.0 + _RC[a] * h / h_old if h_old > 0.0 else 0.0
+            for i in range(ny):
+                if h_old > 0.0:
+                    Z[a, i] = (y_old[i] + Q[i, 0] * x + Q[i, 1] * x * x + Q[i, 2] * x * x * x
+                               - y[i])
+                else:
+                    Z[a, i] = 0.0
+        converged = False
+        failed = False
+        dz_old = -1.0
+        for it in range(_NEWTON_MAXITER):
+            for a in range(3):
+                for i in range(ny):
+                    yt[i] = y[i] + Z[a, i]
+                st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+                info[INFO_RHS] += 1
+                if st == ILL_POSED:
+                    failed = True
+                    break
+                if st != OK:
+                    return _fail(info, st, t, y, res[1], activity, p), j
+                for i in range(ny):
+                    F[a, i] = ft[i]
+            if failed:
+                break
+            for a in range(3):
+                for i in range(ny):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += _RA[a, b] * F[b, i]
+                    dZ[a * ny + i] = -(Z[a, i] - h * acc)
+            _lu_solve(M, piv, dZ)
+            dz = 0.0
+            for a in range(3):
+                for i in range(ny):
+                    Z[a, i] += dZ[a * ny + i]
+                    dz += (dZ[a * ny + i] / scale[i]) ** 2
+            dz = math.sqrt(dz / m)
+            if dz_old > 0.0:
+                rate = dz / dz_old
+                if rate >= 1.0 or rate ** (_NEWTON_MAXITER - it) / (1.0 - rate) * dz > newton_tol:
+                    break
+                if rate / (1.0 - rate) * dz < newton_tol:
+                    converged = True
+                    break
+            if dz == 0.0:
+                converged = True
+                break
+            dz_old = dz
+        if not converged:
+            h *= 0.5
+            rejected = True
+            continue
+        # embedded error estimate, filtered through (MU/h I - J)^-1
+        for i in range(ny):
+            acc = 0.0
+            for a in range(3):
+                acc += _RE[a] * Z[a, i]
+            yn[i] = y[i] + Z[2, i]
+            err[i] = f0[i] + acc / h
+        _lu_solve(Me, pive, err)
+        e = _norm(err, y, yn, rtol, atol)
+        if e > 1.0 and rejected:
+            for i in range(ny):
+                yt[i] = y[i] + err[i]
+            st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+            info[INFO_RHS] += 1
+            if st == OK:
+                for i in range(ny):
+                    acc = 0.0
+                    for a in range(3):
+                        acc += _RE[a] * Z[a, i]
+                    err[i] = ft[i] + acc / h
+                _lu_solve(Me, pive, err)
+                e = _norm(err, y, yn, rtol, atol)
+        safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + it + 1)
+        if not e <= 1.0:
+            h *= max(0.2, safety * e ** -0.25) if e < math.inf else 0.2
+            rejected = True
+            continue
+        st = rhs(array_ptr(yn), sigma, lmtc, pp, v, array_ptr(fn), rp)
+        info[INFO_RHS] += 1
+        if st == ILL_POSED:
+            h *= 0.5
+            rejected = True
+            continue
+        if st != OK:
+            return _fail(info, st, t, y, res[1], activity, p), j
+        t_new = t + h if t + h < t1 else t1
+        # dense output: the collocation polynomial y + Q [x, x^2, x^3], Q = Z^T P
+        for i in range(ny):
+            for k in range(3):
+                acc = 0.0
+                for a in range(3):
+                    acc += Z[a, i] * _RP[a, k]
+                Q[i, k] = acc
+        while j < n and times[j] <= t_new:
+            x = (times[j] - t) / h
+            for i in range(ny):
+                ys[j, i] = y[i] + Q[i, 0] * x + Q[i, 1] * x * x + Q[i, 2] * x * x * x
+            j += 1
+        t = t_new
+        h_old = h
+        for i in range(ny):
+            y_old[i] = y[i]
+            y[i] = yn[i]
+            f0[i] = fn[i]
+        v = res[0]
+        have_jac = False
+        rejected = False
+        info[INFO_STEPS] += 1
+        info[INFO_STIFF_STEPS] += 1
+        if info[INFO_STEPS] >= max_steps:
+            return _fail(info, STEP_BUDGET, t, y, 0.0, activity, p), j
+        h *= min(10.0, safety * e ** -0.25) if e > 0.0 else 10.0
+    return OK, j
+
+
+@njit(cache=True)
+def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times, ys,
+                j, info):
+    """Integrate from t0 to t1 with constant stimulation σ, switching to the Radau method
+    if the steps become stability-limited. Updates y in place. Returns (status, j)."""
+    pp = array_ptr(p)
+    res = np.empty(2)
+    rp = array_ptr(res)
+    ny = y.shape[0]
+    n = times.shape[0]
+    K = np.empty((7, ny))
+    ystage = np.empty(ny)
+    y6 = np.empty(ny)
+    yn = np.empty(ny)
+    err = np.empty(ny)
+    k0 = np.empty(ny)
+    st = rhs(array_ptr(y), sigma, lmtc, pp, 0.0, array_ptr(k0), rp)
+    v = res[0]
+    bad = res[1]
+    info[INFO_RHS] += 1
+    if st != OK:
+        return _fail(info, st, t0, y, bad, activity, p), j
+    for i in range(ny):
+        K[0, i] = k0[i]
+    t = t0
+    h = min(1e-5, t1 - t0)
+    stiff_count = 0
+    nonstiff_count = 0
+    while t < t1:
+        if t + h >= t1 or t1 - (t + h) < 1e-12:
+            h = t1 - t
+        failed = False
+        for s in range(1, 6):
+            for i in range(ny):
+                acc = 0.0
+                for r in range(s):
+                    acc += _A[s, r] * K[r, i]
+                ystage[i] = y[i] + h * acc
+            st = rhs(array_ptr(ystage), sigma, lmtc, pp, K[s - 1, 0], array_ptr(k0), rp)
+            bad = res[1]
+            info[INFO_RHS] += 1
+            if st == ILL_POSED:
+                failed = True
+                break
+            if st != OK:
+                return _fail(info, st, t, y, bad, activity, p), j
+            for i in range(ny):
+                K[s, i] = k0[i]
+            if s == 5:
+                for i in range(ny):
+                    y6[i] = ystage[i]
+        if not failed:
+            for i in range(ny):
+                acc = 0.0
+                for r in range(6):
+                    acc += _B[r] * K[r, i]
+                yn[i] = y[i] + h * acc
+            st = rhs(array_ptr(yn), sigma, lmtc, pp, K[5, 0], array_ptr(k0), rp)
+            bad = res[1]
+            info[INFO_RHS] += 1
+            if st == ILL_POSED:
+                failed = True
+            elif st != OK:
+                return _fail(info, st, t, y, bad, activity, p), j
+        if failed:
+            if h < 1e-12:
+                return _fail(info, ILL_POSED, t, y, 0.0, activity, p), j
+            h *= 0.25
+            continue
+        for i in range(ny):
+            K[6, i] = k0[i]
+            acc = 0.0
+            for r in range(7):
+                acc += _E[r] * K[r, i]
+            err[i] = h * acc
+        e = _norm(err, y, yn, rtol, atol)
+        if e <= 1.0:
+            t_new = t + h if t + h < t1 else t1
+            while j < n and times[j] <= t_new:
+                th = (times[j] - t) / h
+                p2 = th * th
+                p3 = p2 * th
+                p4 = p3 * th
+                for i in range(ny):
+                    acc = 0.0
+                    for r in range(7):
+                        acc += K[r, i] * (_P[r, 0] * th + _P[r, 1] * p2 + _P[r, 2] * p3
+                                          + _P[r, 3] * p4)
+                    ys[j, i] = y[i] + h * acc
+                j += 1
+            # stiffness test on the accepted step
+            num = 0.0
+            den = 0.0
+            for i in range(ny):
+                num += (K[6, i] - K[5, i]) ** 2
+                den += (yn[i] - y6[i]) ** 2
+            t = t_new
+            for i in range(ny):
+                y[i] = yn[i]
+                K[0, i] = K[6, i]
+            info[INFO_STEPS] += 1
+            if info[INFO_STEPS] >= max_steps:
+                return _fail(info, STEP_BUDGET, t, y, 0.0, activity, p), j
+            if den > 0.0 and h * math.sqrt(num / den) > _STIFF_HLAMB:
+                nonstiff_count = 0
+                stiff_count += 1
+                if stiff_count >= _STIFF_COUNT and t < t1:
+                    for i in range(ny):
+                        k0[i] = K[0, i]
+                    return radau_segment(t, t1, y, k0, sigma, lmtc, rhs, activity, p, rtol, atol,
+                                         max_steps, times, ys, j, info, 20.0 * h)
+            else:
+                nonstiff_count += 1
+                if nonstiff_count >= _NONSTIFF_RESET:
+                    stiff_count = 0
+            h *= 10.0 if e == 0.0 else min(10.0, 0.9 * e ** -0.2)
+        else:
+            h *= max(0.2, 0.9 * e ** -0.2) if e < math.inf else 0.2
+        if h < 1e-14:
+            return _fail(info, STEP_FAILURE, t, y, 0.0, activity, p), j
+    return OK, j
+
+
+@njit(cache=True)
+def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, times, rtol,
+             atol_l, atol_x, max_steps, out, info):
+    """Integrate one ICE from its static equilibrium at t = 0 and fill ``out`` (one column per
+    sample time; rows as :func:`musclebench.kernel.interface.outputs` writes them). ``ny`` is
+    1 + the number of activation states, ``p`` the combination's parameter vector. Returns a
+    status of :mod:`musclebench.kernel.status`; ``info`` says where and why a run stopped."""
+    n = times.shape[0]
+    for k in range(INFO_SIZE):
+        info[k] = 0.0
+    res = np.empty(2)
+    y = np.empty(ny)
+    st = initial(lmtc, array_ptr(p), array_ptr(y), array_ptr(res))
+    if st != OK:
+        info[INFO_VALUE] = res[1]
+        return st
+    atol = np.empty(ny)
+    atol[0] = atol_l
+    for i in range(1, ny):
+        atol[i] = atol_x
+    ys = np.empty((n, ny))
+    j = 0
+    while j < n and times[j] <= 0.0:
+        for i in range(ny):
+            ys[j, i] = y[i]
+        j += 1
+    bounds = (0.0, t_on, t_off, t_end)
+    for seg in range(3):
+        t0 = bounds[seg]
+        t1 = bounds[seg + 1]
+        if t1 <= t0:
+            continue
+        sigma = 1.0 if seg == 1 else 0.0
+        st, j = dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
+                            times, ys, j, info)
+        if st != OK:
+            return st
+    while j < n:  # samples beyond t_end cannot happen (checked by the caller)
+        for i in range(ny):
+            ys[j, i] = y[i]
+        j += 1
+    col = np.empty(out.shape[0])
+    res[0] = 0.0
+    for k in range(n):
+        for i in range(ny):
+            y[i] = ys[k, i]
+        st = outputs(array_ptr(y), lmtc, array_ptr(p), res[0], array_ptr(col), array_ptr(res))
+        if st != OK:
+            return _fail(info, st, times[k], y, res[1], activity, p)
+        for r in range(out.shape[0]):
+            out[r, k] = col[r]
+    return OK
+
+
+def signature():
+    """The explicit signature :func:`simulate` is compiled for (first-class function types, so
+    one compiled integrator serves every combination)."""
+    return (nt.FunctionType(RHS_SIG), nt.FunctionType(OUTPUTS_SIG), nt.FunctionType(INITIAL_SIG),
+            nt.FunctionType(ACTIVITY_SIG), nt.int64, _ARR, nt.float64, nt.float64, nt.float64,
+            nt.float64, _ARR, nt.float64, nt.float64, nt.float64, nt.int64, nt.float64[:, ::1],
+            _ARR)

@@ -1,0 +1,29 @@
+"""Status codes of a composed ICE kernel and the layout of its ``info`` vector.
+
+Plain integer constants: the kernel compiler copies this module into every combination kernel
+(where numba treats them as compile-time constants), and :mod:`musclebench.simulate` reads them
+to turn a status into a typed error that names the sub-model and what its law returned.
+"""
+OK = 0
+ILL_POSED = 1          # an accepted state has no finite CE velocity balancing the forces
+NO_EQUILIBRIUM = 2     # no static equilibrium at t = 0
+STEP_FAILURE = 3       # step size underflow
+STEP_BUDGET = 4        # more than max_steps accepted steps
+BAD_ACTIVITY = 5       # activation.activity returned NaN, inf or q <= 0
+BAD_DERIVATIVE = 6     # activation.derivative returned NaN or inf
+BAD_ECCENTRIC = 7      # eccentric.force / hyperbola returned NaN, inf or a negative force
+BAD_SEE = 8            # series.see_force returned NaN, inf or a negative force
+BAD_SDE = 9            # series.sde_force returned NaN or inf
+BAD_DAMPING = 10       # series.damping returned NaN, inf or a negative d_max
+BAD_INITIAL = 11       # activation.initial_state returned NaN or inf
+BAD_CORE = 12          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
+
+# info vector: where the run stopped and what it did
+INFO_T = 0             # time of the failure [s]
+INFO_L = 1             # l_CE there [m]
+INFO_Q = 2             # activity there
+INFO_STEPS = 3         # accepted steps (both methods)
+INFO_VALUE = 4         # the offending value a law returned
+INFO_STIFF_STEPS = 5   # accepted steps of the stiff (Rosenbrock) method
+INFO_RHS = 6           # right-hand-side evaluations
+INFO_SIZE = 8

@@ -77,7 +77,9 @@ class ForwardModel:
                  max_steps: int = MAX_STEPS, rtol: float = RTOL, backend: str = "compiled"):
         self.combination = combination
         self.base = base
-        self.trials = list(trials)
+        # writable contiguous sample times: the kernel is compiled for those
+        self.trials = [TrialSetup(t.label, float(t.l_mtc), np.array(t.times, dtype=float),
+                                  t.protocol) for t in trials]
         self.free = list(free)
         kinds = [p.kind for p in self.free]
         self.n_model = kinds.index("t_on") if "t_on" in kinds else len(kinds)

@@ -19,6 +19,8 @@ from .model.roles import ROLES, ActivationModel, EccentricBranch, SeriesElement,
 from .parameters import ParameterSet, specs
 
 ENTRY_POINT_GROUP = "musclebench.plugins"
+#: The distribution whose entry points are the built-ins.
+BUILTIN_DISTRIBUTION = "musclebench"
 _ROLE_CLASS = {"activation": ActivationModel, "eccentric": EccentricBranch, "series": SeriesElement}
 
 
@@ -131,6 +133,17 @@ def _check_submodel(obj: object) -> Optional[str]:
         for p in group:
             if p not in fields:
                 return f"{role} {name!r}: exclusive names unknown parameter {p!r}"
+    if role == "activation":
+        states = getattr(obj, "state_names", None)
+        if not (isinstance(states, (tuple, list)) and states
+                and all(isinstance(s, str) and s for s in states)):
+            return f"activation {name!r}: state_names must be a non-empty tuple of names"
+    from .kernel.laws import laws_of
+
+    try:
+        laws_of(obj)
+    except PluginError as exc:
+        return str(exc)
     return None
 
 
@@ -168,7 +181,12 @@ def build_registry(
         providers[id(plugin)] = provider
 
     if entry_points:
-        for ep in sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+        # musclebench's own plugins (the built-ins) register first, so a third-party plugin can
+        # never take a built-in name, whatever its entry point is called
+        def order(ep: md.EntryPoint) -> tuple[bool, str]:
+            return (_distribution_of(ep)[0] != BUILTIN_DISTRIBUTION, ep.name)
+
+        for ep in sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=order):
             package, version = _distribution_of(ep)
             try:
                 plugin = ep.load()

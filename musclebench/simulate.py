@@ -98,7 +98,7 @@ class ICEResult:
 
 
 def _check_times(times: np.ndarray, protocol: Protocol) -> np.ndarray:
-    times = np.asarray(times, dtype=float)
+    times = np.array(times, dtype=float)  # a writable copy: the kernel's signature needs one
     if times.ndim != 1 or times.size == 0:
         raise ProtocolError("sample times must be a non-empty 1-D sequence")
     if not np.all(np.isfinite(times)):
@@ -190,12 +190,25 @@ def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
     """One call into a composed kernel; an exception raised by law code becomes a
     :class:`SimulationError` naming the combination."""
     try:
-        return int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
-                                   times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
-    except Exception as exc:  # noqa: BLE001 - plugin law code raised
+        status = int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
+                                     times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+    except Exception as exc:  # noqa: BLE001 - plugin law code raised (uncompiled path)
         raise SimulationError(
             f"{combination.name}: sub-model law code raised {type(exc).__name__}: {exc}"
         ) from None
+    if status == st.LAW_RAISED:
+        if kernel.raised is None:
+            # compiled code cannot carry the exception out: rerun the same ICE uncompiled once
+            # to report what the law raised
+            py = kernel_for(combination, compiled=False)
+            try:
+                py.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, times,
+                            rtol, ATOL_L, ATOL_X, max_steps, np.empty_like(out), info.copy())
+                kernel.raised = "an exception (not reproduced by the uncompiled laws)"
+            except Exception as exc:  # noqa: BLE001
+                kernel.raised = f"{type(exc).__name__}: {exc}"
+        raise SimulationError(f"{combination.name}: sub-model law code raised {kernel.raised}")
+    return status
 
 
 #: status → (kernel law name, what was wrong with the value it returned)

@@ -30,9 +30,11 @@ def test_reproduces_model_md(activation):
 
 
 def test_failed_trial_reported_not_raised():
-    # undamped series element far beyond the piglet range: the simulation fails
+    # undamped, without PEE and with a steep descending limb: no finite CE velocity at long
+    # lengths (the ill-posed set of tests/test_simulate.py)
     comb = combination("hatze", "haeufle2014", "undamped")
-    res = velocities(comb, comb.parameters("piglet"), [0.0523, 0.075])
+    res = velocities(comb, comb.parameters("piglet", {"ce.F_PEE": 0.0, "ce.dW_des": 0.1}),
+                     [0.0523, 0.0677])
     assert res.trials[0]["error"] is None
     assert res.trials[1]["error"] and res.trials[1]["shortening_pct"] is None
     assert res.ranges()["shortening_pct"][0] == res.trials[0]["shortening_pct"]

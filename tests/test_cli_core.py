@@ -43,7 +43,7 @@ def test_plugins_json(capsys):
     assert len(builtin) == 7
     hatze = subs[("activation", "hatze")]
     assert hatze["package"] == "musclebench" and hatze["version"] == "0.1.0"
-    assert "Hatze 1977" in hatze["citation"] and hatze["compiled"] is True
+    assert "Hatze 1977" in hatze["citation"] and hatze["laws"] == ["initial_state", "derivative", "activity"]
     m = next(p for p in hatze["parameters"] if p["name"] == "m")
     assert m == {"name": "m", "default": 11.3, "lower": 0.5, "upper": 100.0, "unit": "1/s",
                  "description": "rate constant of the Ca2+ dynamics"}
@@ -182,8 +182,9 @@ def test_second_simulate_call_is_fast(tmp_path):
     wall = time.perf_counter() - t0
     assert second.returncode == 0, second.stderr
     log = second.stdout + second.stderr
-    assert "data loaded from" in log and "simulate_kernel" in log
-    assert "data saved to" not in log, "the kernel was recompiled"
+    assert "data loaded from" in log and "simulate" in log
+    assert "data saved to" not in log, "a kernel was recompiled"
+    assert "compiling" not in second.stderr
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
     assert wall < 20.0, f"second musclebench simulate took {wall:.2f} s"
 
@@ -218,12 +219,12 @@ def test_example_plugin_found_listed_and_simulates(example_target):
     asym = subs[("activation", "asymmetric")]
     assert asym["package"] == "musclebench-asymmetric-activation"
     assert asym["version"] == "0.1.0" and asym["plugin"] == "asymmetric"
-    assert asym["compiled"] is False
+    assert asym["laws"] == ["initial_state", "derivative", "activity"]
     assert {p["name"] for p in asym["parameters"]} == {"q0", "tau_act", "tau_deact"}
     assert sum(s["package"] == "musclebench" for s in subs.values()) == 7
 
     proc = run_cli(["simulate", "--activation", "asymmetric", "--l-mtc", "0.0615",
-                    "--dt", "0.005", "--backend", "python",
+                    "--dt", "0.005",
                     "--set", "activation.tau_deact=0.08"], env_extra=env)
     assert proc.returncode == 0, proc.stderr
     cols = parse_csv(proc.stdout)
@@ -239,8 +240,9 @@ def test_example_plugin_found_listed_and_simulates(example_target):
     np.testing.assert_allclose(cols["F_SEE"] + cols["F_SDE"] - cols["F_CE"] - cols["F_PEE"],
                                0.0, atol=1e-8)
 
-    # the compiled backend is refused with a clear message; auto picks the Python path
+    # the same laws uncompiled give the same ICE (the example's kernel is compiled)
     proc = run_cli(["simulate", "--activation", "asymmetric", "--l-mtc", "0.0615",
-                    "--backend", "compiled"], env_extra=env)
-    assert proc.returncode == 2 and "no compiled kernel" in proc.stderr
-    assert "Traceback" not in proc.stderr
+                    "--dt", "0.005", "--backend", "python",
+                    "--set", "activation.tau_deact=0.08"], env_extra=env)
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_allclose(parse_csv(proc.stdout)["F_MTC"], f, rtol=0, atol=1e-9)

@@ -30,7 +30,8 @@ class Boom(EccentricBranch):
     fitted_by_default = ("S_e", "F_e")
     description = "test plugin whose force law raises"
 
-    def force(self, v, q, fisom, a_rel, b_rel, ce, p):
+    @staticmethod
+    def force(v, q, fisom, a_rel, b_rel, ce, p):
         raise RuntimeError("boom")
 
 

@@ -10,11 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from musclebench import kernels
+from musclebench.kernel.laws import laws_of
 from musclebench.model import elements as el
-from musclebench.model.equilibrium import ce_force
 
-from conftest import make
+from conftest import as_tuple, ce_force, compiled_law, make
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +44,7 @@ def series(piglet):
 def test_f_isom_both_limbs(ce, rel, expected):
     l = rel * 0.015
     assert el.f_isom(l, ce) == pytest.approx(expected, rel=1e-12)
-    c = np.array(list(ce.model_dump().values()))
-    assert kernels._fisom(l, c) == pytest.approx(expected, rel=1e-12)
+    assert compiled_law(el.f_isom)(l, as_tuple(ce)) == pytest.approx(expected, rel=1e-12)
 
 
 def test_f_isom_hand_numbers(ce):
@@ -70,8 +68,8 @@ def test_pee_stiffness_derived(ce):
 ])
 def test_f_pee(ce, l, expected):
     assert el.f_pee(l, ce) == pytest.approx(expected, rel=1e-10, abs=1e-12)
-    c = np.array(list(ce.model_dump().values()))
-    assert kernels._fpee(l, c) == pytest.approx(expected, rel=1e-10, abs=1e-12)
+    assert compiled_law(el.f_pee)(l, as_tuple(ce)) == pytest.approx(expected, rel=1e-10,
+                                                                     abs=1e-12)
 
 
 # -- SEE --------------------------------------------------------------------------------------
@@ -93,8 +91,8 @@ def test_see_derived_constants():
 def test_see_force(series, l_see, expected):
     sm, p = series
     assert sm.see_force(l_see, p) == pytest.approx(expected, rel=1e-9, abs=1e-12)
-    s = np.array(list(p.model_dump().values()))
-    assert kernels._fsee(l_see, s) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    law = laws_of(sm)["see_force"]
+    assert compiled_law(law)(l_see, as_tuple(p)) == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
 def test_see_toe_uses_k_nl(series):
@@ -115,19 +113,35 @@ def test_see_slope_continuous_at_l_nll(series):
 
 def test_d_max_and_v_max(piglet):
     comb, p = piglet
-    dmax, r_se = comb.series.damping(p.ce, p.series)
+    dmax, r_se = laws_of(comb.series)["damping"](p.ce, p.series)
     assert dmax == pytest.approx(60.0, rel=1e-12)      # 0.3 · 30 · 0.1 / (0.015 · 1.0)
     assert r_se == pytest.approx(0.01)
     assert el.v_max(p.ce) == pytest.approx(0.15, rel=1e-12)
 
 
-def test_sde_force_laws():
-    for series, expected in (("haeufle2014", 60.0 * ((1 - 0.01) * 15.0 / 30.0 + 0.01) * 0.02),
-                             ("constant-damping", 60.0 * 0.02),
-                             ("undamped", 0.0)):
+def test_damping_laws():
+    """The linear damping each built-in series element declares (d_max, R_SE), Python and
+    compiled: F_SDE = d_max ((1 − R_SE)(F_CE + F_PEE)/F_max + R_SE) dv."""
+    for series, expected in (("haeufle2014", (60.0, 0.01)), ("constant-damping", (60.0, 1.0)),
+                             ("undamped", (0.0, 1.0))):
         comb, p = make("hatze", "haeufle2014", series)
-        got = comb.series.sde_force(0.02, 15.0, p.ce, p.series)
-        assert got == pytest.approx(expected, rel=1e-12, abs=1e-15), series
+        law = laws_of(comb.series)["damping"]
+        assert law(p.ce, p.series) == pytest.approx(expected, rel=1e-12), series
+        got = compiled_law(law)(as_tuple(p.ce), as_tuple(p.series))
+        assert got == pytest.approx(expected, rel=1e-12), series
+
+
+@pytest.mark.parametrize("branch", ["haeufle2014", "exponential"])
+def test_eccentric_laws_compiled_equal_python(branch):
+    comb, p = make("hatze", branch, "haeufle2014")
+    laws = laws_of(comb.eccentric)
+    for name, args in (("force", (0.01, 0.7, 0.9, 0.05, 0.8)), ("hyperbola", (0.7, 0.9, 0.05, 0.8))):
+        f = laws[name]
+        if f is None:
+            continue
+        py = f(*args, p.ce, p.eccentric)
+        nb = compiled_law(f)(*args, as_tuple(p.ce), as_tuple(p.eccentric))
+        assert nb == pytest.approx(py, rel=1e-14), name
 
 
 # -- concentric CE ----------------------------------------------------------------------------

@@ -35,14 +35,17 @@ class GoodActivation(ActivationModel):
     name = "test-good"
     Parameters = _GoodParams
 
-    def initial_state(self, p):
-        return [p.q0]
+    @staticmethod
+    def initial_state(p):
+        return (p.q0,)
 
-    def derivative(self, state, sigma, l_ce, ce, p):
-        return [0.0]
+    @staticmethod
+    def derivative(x, sigma, l_ce, ce, p):
+        return (0.0,)
 
-    def activity(self, state, l_ce, ce, p):
-        return state[0]
+    @staticmethod
+    def activity(x, l_ce, ce, p):
+        return x[0]
 
 
 def _problems_of(reg, plugin):
@@ -70,7 +73,10 @@ def test_twelve_builtin_combinations(registry):
     names = sorted(c.name for c in combinations(registry, *BUILTIN.values()))
     assert len(names) == 12 == len(set(names))
     assert "hatze/haeufle2014/haeufle2014" in names and "zajac/exponential/undamped" in names
-    assert all(c.compiled for c in combinations(registry, *BUILTIN.values()))
+    from musclebench.kernel.laws import laws_of
+
+    for c in combinations(registry, *BUILTIN.values()):
+        assert all(laws_of(c.submodel(r)) for r in ("activation", "eccentric", "series"))
 
 
 def test_presets_present(registry):
@@ -230,3 +236,83 @@ def test_extra_plugin_already_loaded_through_entry_point_is_not_a_problem():
     reg = build_registry(extra_plugins=[hatze_module])
     assert reg.problems == []
     assert _builtin_view(reg) == BUILTIN
+
+
+# -- the registry cannot be hijacked; laws are found through the class hierarchy -------------
+def _install_plugin(tmp_path, dist: str, ep_name: str, module: str, source: str) -> None:
+    """A minimal installed distribution (dist-info with an entry point) on ``tmp_path``."""
+    (tmp_path / f"{module}.py").write_text(source)
+    info = tmp_path / f"{dist}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[musclebench.plugins]\n{ep_name} = {module}\n")
+
+
+def test_shadowing_entry_point_cannot_take_a_builtin_name(tmp_path, monkeypatch):
+    """An entry point whose name sorts before the built-ins ('aaa-shadow') registering an
+    activation called 'hatze' is the one skipped and reported; the built-in keeps the name."""
+    _install_plugin(tmp_path, "shadow-plugin", "aaa-shadow", "mb_shadow", """
+from musclebench import hookimpl
+from musclebench_plugins.activation.zajac import Zajac
+
+class Shadow(Zajac):
+    name = "hatze"
+
+@hookimpl
+def register_submodels(register):
+    register(Shadow())
+""")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    reg = build_registry()
+    assert reg.providers[("activation", "hatze")].package == "musclebench"
+    assert type(reg.get("activation", "hatze")).__module__ == "musclebench_plugins.activation.hatze"
+    msg = " ".join(_problems_of(reg, "aaa-shadow"))
+    assert "'hatze'" in msg and "already registered" in msg and "hatze" in msg
+
+
+def test_subclass_overriding_a_law_runs_its_override():
+    """A subclass of the built-in Zajac with half the activation rate gives its own forces (the
+    kernel is composed from the subclass's laws), and the built-in's own are unchanged."""
+    import numpy as np
+
+    from musclebench.model.combination import Combination
+    from musclebench.simulate import simulate_ice
+    from musclebench_plugins.activation.zajac import Zajac
+
+    class SlowZajac(Zajac):
+        name = "slow-zajac"
+
+        @staticmethod
+        def derivative(x, sigma, l_ce, ce, p):
+            dq = x[0] - p.q0
+            return (0.5 * (sigma - sigma * (1.0 - p.beta) * dq - p.beta * dq) / p.tau,)
+
+    reg = build_registry()
+    ecc, ser = reg.get("eccentric", "haeufle2014"), reg.get("series", "haeufle2014")
+    times = [0.12, 0.2]
+    out = {}
+    for act in (reg.get("activation", "zajac"), SlowZajac()):
+        comb = Combination(act, ecc, ser)
+        out[act.name] = simulate_ice(comb, comb.parameters("piglet"), 0.0615, times=times).F_MTC
+    # half the rate: at 20 ms after t_on the slow model's force is clearly lower
+    assert out["slow-zajac"][0] < 0.9 * out["zajac"][0]
+    # and equals a Zajac with twice tau (the same law, written differently)
+    comb = Combination(reg.get("activation", "zajac"), ecc, ser)
+    ref = simulate_ice(comb, comb.parameters("piglet", {"activation.tau": 0.05}), 0.0615,
+                       times=times).F_MTC
+    np.testing.assert_allclose(out["slow-zajac"], ref, rtol=0, atol=1e-9)
+
+
+def test_law_taking_self_is_reported_at_registration():
+    class SelfLaw(GoodActivation):
+        name = "self-law"
+
+        def activity(self, x, l_ce, ce, p):
+            return x[0]
+
+    plugins = [plugin_module("mb_test_selflaw",
+                             register_submodels=lambda register: register(SelfLaw()))]
+    reg = build_registry(extra_plugins=plugins, entry_points=False)
+    msg = " ".join(_problems_of(reg, "mb_test_selflaw"))
+    assert "activity" in msg and "@staticmethod" in msg and "self-law" in msg
+    assert "self-law" not in reg.names("activation")

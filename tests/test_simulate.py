@@ -19,40 +19,16 @@ import pytest
 import musclebench as mb
 from musclebench.errors import IllPosedStateError, ParameterError, ProtocolError, SimulationError
 from musclebench.kernel import kernel_for
-from musclebench.kernel.laws import laws_of
-from musclebench.model.elements import f_isom, f_pee, hill_constants
+from musclebench.model.elements import f_isom, f_pee
 from musclebench.simulate import Protocol, simulate_ice
 
-from conftest import PIGLET_LENGTHS, PIGLET_TAGS, make
+from conftest import PIGLET_LENGTHS, PIGLET_TAGS, make, python_forces
 
 fisom_v = np.vectorize(f_isom, excluded={1})
 fpee_v = np.vectorize(f_pee, excluded={1})
 ALL = [(a, e, s) for a in ("hatze", "zajac") for e in ("haeufle2014", "exponential")
        for s in ("haeufle2014", "constant-damping", "undamped")]
 
-
-def python_forces(comb, p, l, v, q, l_mtc):
-    """(F_CE, F_PEE, F_SEE, F_SDE) at (ℓ_CE, v, q) from the laws called directly in Python:
-    the core's concentric hyperbola, the eccentric plugin's force (or its hyperbola), the series
-    plugin's SEE and its SDE (or its linear damping)."""
-    ecc, ser = laws_of(comb.eccentric), laws_of(comb.series)
-    fi = f_isom(l, p.ce)
-    a_rel, b_rel = hill_constants(l, q, p.ce)
-    if v <= 0:
-        fce = p.ce.F_max * ((q * fi + a_rel) / (1 - v / (p.ce.l_opt * b_rel)) - a_rel)
-    elif ecc["hyperbola"] is not None:
-        ae, be = ecc["hyperbola"](q, fi, a_rel, b_rel, p.ce, p.eccentric)
-        fce = p.ce.F_max * ((q * fi + ae) / (1 - v / (p.ce.l_opt * be)) - ae)
-    else:
-        fce = p.ce.F_max * ecc["force"](v, q, fi, a_rel, b_rel, p.ce, p.eccentric)
-    fpee = f_pee(l, p.ce)
-    fsee = ser["see_force"](l_mtc - l, p.series)
-    if ser["damping"] is not None:
-        dmax, r_se = ser["damping"](p.ce, p.series)
-        fsde = dmax * ((1 - r_se) * (fce + fpee) / p.ce.F_max + r_se) * (-v)
-    else:
-        fsde = ser["sde_force"](-v, fce + fpee, p.ce, p.series)
-    return fce, fpee, fsee, fsde
 
 DAMPED = [(a, e, s) for a in ("hatze", "zajac") for e in ("haeufle2014", "exponential")
           for s in ("haeufle2014", "constant-damping")]

@@ -129,6 +129,7 @@ class CombinationKernel:
     laws: dict
     reason: Optional[str] = None
     path: Optional[Path] = None
+    raised: Optional[str] = None  # the first exception a law raised, diagnosed uncompiled
 
     def simulate(self, p, l_mtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps,
                  out, info) -> int:
@@ -331,14 +332,15 @@ def _compiled_integrator():
     return integrator.simulate
 
 
-def _interface(mod) -> tuple:
-    return tuple(getattr(mod, name) for name in ENTRY_POINTS)
+def _interface(mod, compiled: bool = True) -> tuple:
+    prefix = "" if compiled else "_"
+    return tuple(getattr(mod, prefix + name) for name in ENTRY_POINTS)
 
 
 def _python_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
     name = f"musclebench_kernel_py_{digest}"
     mod = _module(name, src, f"<musclebench kernel {comb.name}>", laws, jit.python_carray)
-    return CombinationKernel(comb.name, _interface(mod), _uncompiled_integrator().simulate,
+    return CombinationKernel(comb.name, _interface(mod, False), _uncompiled_integrator().simulate,
                              False, n_state, digest, laws)
 
 

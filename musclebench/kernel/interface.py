@@ -5,12 +5,14 @@ per combination with the fixed signatures of :mod:`musclebench.kernel.integrator
 the integrator as first-class functions. They take raw pointers (``carray`` views them as
 arrays): the state y, the parameter vector p (unpacked into the named tuples the laws read by
 ``unpack`` from the glue), and ``res``, which receives (v_CE, offending value). Each returns a
-status of :mod:`musclebench.kernel.status`.
+status of :mod:`musclebench.kernel.status`. The compiled versions catch any exception a law
+raises and return LAW_RAISED (a C callback cannot propagate it); uncompiled, the ``_``-prefixed
+bodies run directly so that the exception, with its message, reaches the caller.
 """
 import math
 
 
-def rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
+def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     """dy/dt at y. ILL_POSED for a state without force equilibrium (a trial stage there is
     rejected), BAD_* for a law's invalid value."""
     y = carray(y_ptr, N_STATE + 1)
@@ -40,7 +42,7 @@ def rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     return OK
 
 
-def outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
+def _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
     """Every output at state y into ``col``: F_MTC, l_CE, v_CE, q, F_CE, F_PEE, F_SEE, F_SDE,
     then the activation states."""
     y = carray(y_ptr, N_STATE + 1)
@@ -74,7 +76,7 @@ def outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
     return OK
 
 
-def initial(lmtc, p_ptr, y_ptr, res_ptr):
+def _initial(lmtc, p_ptr, y_ptr, res_ptr):
     """The state at rest into y: the activation's initial state and ℓ_CE of the static
     equilibrium."""
     y = carray(y_ptr, N_STATE + 1)
@@ -93,8 +95,36 @@ def initial(lmtc, p_ptr, y_ptr, res_ptr):
     return OK
 
 
-def activity(y_ptr, p_ptr):
+def _activity(y_ptr, p_ptr):
     """Activity q at state y."""
     y = carray(y_ptr, N_STATE + 1)
     ce, pa, pe, ps = unpack(carray(p_ptr, N_PARAMETERS))
     return act_activity(get_state(y), y[0], ce, pa)
+
+
+def rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
+    try:
+        return _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr)
+    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
+        return LAW_RAISED
+
+
+def outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
+    try:
+        return _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr)
+    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
+        return LAW_RAISED
+
+
+def initial(lmtc, p_ptr, y_ptr, res_ptr):
+    try:
+        return _initial(lmtc, p_ptr, y_ptr, res_ptr)
+    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
+        return LAW_RAISED
+
+
+def activity(y_ptr, p_ptr):
+    try:
+        return _activity(y_ptr, p_ptr)
+    except Exception:  # noqa: BLE001 - the state's activity is only used in messages
+        return math.nan

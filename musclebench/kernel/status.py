@@ -17,6 +17,7 @@ BAD_SDE = 9            # series.sde_force returned NaN or inf
 BAD_DAMPING = 10       # series.damping returned NaN, inf or a negative d_max
 BAD_INITIAL = 11       # activation.initial_state returned NaN or inf
 BAD_CORE = 12          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
+LAW_RAISED = 13        # a law raised an exception inside compiled code
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

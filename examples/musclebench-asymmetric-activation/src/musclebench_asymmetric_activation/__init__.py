@@ -1,7 +1,8 @@
 """An activation sub-model with separate activation and deactivation time constants.
 
-This is a complete third-party musclebench plugin in plain Python (no compiled kernel), so every
-combination that uses it runs on musclebench's Python simulation path.
+This is a complete third-party musclebench plugin. Its laws are plain scalar functions
+(``@staticmethod``, ``math`` only, parameters by name); musclebench compiles them into the ICE
+kernel of every combination that uses it, exactly like the built-ins' laws.
 
 Model
 -----
@@ -16,8 +17,6 @@ first-order activation of Zajac (1989) with β = 1 (apart from the q0 floor); th
 the observation that deactivation is slower than activation (Zajac 1989; Winters 1995).
 """
 from __future__ import annotations
-
-import numpy as np
 
 from musclebench import ActivationModel, ParameterSet, hookimpl, param
 
@@ -41,23 +40,23 @@ class AsymmetricActivation(ActivationModel):
     fitted_by_default = ("tau_act", "tau_deact")
     citation = "Zajac 1989 (first-order activation), separate time constants"
     description = "first-order activation with separate activation/deactivation time constants"
-    # no ``kernel``: musclebench runs this on its plain-Python path
 
-    def initial_state(self, p: AsymmetricParameters) -> np.ndarray:
+    @staticmethod
+    def initial_state(p):
         """At rest: q = q0."""
-        return np.array([p.q0])
+        return (p.q0,)
 
-    def derivative(self, state: np.ndarray, sigma: float, l_ce: float, ce,
-                   p: AsymmetricParameters) -> np.ndarray:
+    @staticmethod
+    def derivative(x, sigma, l_ce, ce, p):
         """dq/dt towards max(σ, q0), with τ_act when rising and τ_deact when falling."""
-        q = state[0]
         target = max(sigma, p.q0)
-        tau = p.tau_act if target > q else p.tau_deact
-        return np.array([(target - q) / tau])
+        tau = p.tau_act if target > x[0] else p.tau_deact
+        return ((target - x[0]) / tau,)
 
-    def activity(self, state: np.ndarray, l_ce: float, ce, p: AsymmetricParameters) -> float:
+    @staticmethod
+    def activity(x, l_ce, ce, p):
         """The activity is the state, kept in [q0, 1] against integrator round-off."""
-        return float(min(max(state[0], p.q0), 1.0))
+        return min(max(x[0], p.q0), 1.0)
 
 
 @hookimpl

@@ -29,8 +29,10 @@ def register_submodels(register: Callable[[object], None]) -> None:
     """Register sub-models by calling ``register(submodel)`` once for each.
 
     ``submodel`` is an instance of :class:`musclebench.model.roles.ActivationModel`,
-    :class:`~musclebench.model.roles.EccentricBranch`, :class:`~musclebench.model.roles.SeriesElement`
-    or :class:`~musclebench.model.roles.CoreElement`. Its ``role`` and ``name`` together must be unique.
+    :class:`~musclebench.model.roles.EccentricBranch` or
+    :class:`~musclebench.model.roles.SeriesElement` whose laws are static methods (see
+    docs/plugins.md). Its ``role`` and ``name`` together must be unique; the built-ins register
+    first, so a third-party duplicate of a built-in name is the one skipped and reported.
     """
 
 

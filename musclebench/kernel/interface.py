@@ -88,6 +88,16 @@ def _initial(lmtc, p_ptr, y_ptr, res_ptr):
         if not (y[i] > -math.inf and y[i] < math.inf):
             res[1] = y[i]
             return BAD_INITIAL
+    # the laws the static equilibrium rests on, checked where the SEE is stretched most
+    lo = 1e-9 * ce.l_opt
+    fsee = see_force(lmtc - lo, ps)
+    if not (fsee >= 0.0 and fsee < math.inf):
+        res[1] = fsee
+        return BAD_SEE
+    q0 = act_activity(x0, lo, ce, pa)
+    if not (q0 > 0.0 and q0 < math.inf):
+        res[1] = q0
+        return BAD_ACTIVITY
     l0 = initial_length(lmtc, x0, ce, pa, ps)
     if l0 < 0.0:
         return NO_EQUILIBRIUM

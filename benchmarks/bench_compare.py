@@ -18,10 +18,15 @@ What is measured (figure and baseline/target side by side):
    switching-time parameters), musclebench's :func:`~musclebench.fit.optimise.fit_problem`
    (compiled kernel, structured Jacobian that re-simulates one trial per switching-time column)
    against the straightforward fit: lmfit ``least_squares`` on residuals from a plain
-   ``solve_ivp`` simulation (``simulate_ice(..., backend="python")``) and lmfit's own 2-point
+   ``solve_ivp`` simulation (the independent ``_baseline_solve_ivp.py``) and lmfit's own 2-point
    finite-difference Jacobian over every parameter and every trial. Same start, bounds, weights,
    tolerances and iteration budget (lmfit counts finite-difference calls against max_nfev, so
    the plain fit gets max_nfev x (free parameters + 1)). Speed ratio and both SSEs.
+4. ``musclebench compare datasets/piglet --eccentric tanh`` (the example plugin, installed for
+   the run) against ``--eccentric exponential``, in the same run: a third-party branch must be
+   within 1.5x of the built-in it replaces.
+5. Cold start: the default comparison in a fresh environment (empty kernel and numba caches)
+   against the warm time of part 1 (target: at most 2x).
 """
 from __future__ import annotations
 
@@ -46,7 +51,8 @@ from musclebench.comparison import compare  # noqa: E402
 from musclebench.errors import MusclebenchError  # noqa: E402
 from musclebench.fit.optimise import FTOL, GTOL, XTOL, fit_problem  # noqa: E402
 from musclebench.fit.problem import FitProblem, lmfit_name  # noqa: E402
-from musclebench.simulate import simulate_ice  # noqa: E402
+sys.path.insert(0, str(HERE))
+from _baseline_solve_ivp import PIGLET, BaselineModel  # noqa: E402
 
 TARGET_S = 60.0          # wall time of the default comparison on datasets/piglet
 TARGET_SSE_RTOL = 1e-3   # default best SSE within 0.1 % of a 10x-starts search
@@ -101,20 +107,31 @@ class Plain:
         self.p = problem
         self.nfev = 0
 
+    def _baseline(self, x: np.ndarray) -> BaselineModel:
+        act = self.p.combination.activation.name
+        values = dict(PIGLET)
+        for name, v in self.p.model_parameters(x).flat().items():
+            group, _, field = name.partition(".")
+            key = f"{act}_{field}" if group == "activation" else field
+            if key in values:
+                values[key] = v
+        return BaselineModel(*self.p.combination.key, params=values)
+
     def residual(self, params: lmfit.Parameters) -> np.ndarray:
         p = self.p
         x = np.array([params[lmfit_name(n)].value for n in p.names])
         self.nfev += 1
         try:
-            pars = p.model_parameters(x)
+            model = self._baseline(x)
             protocols = p.protocols(x)
             out = []
             for i, trial in enumerate(p.trials):
-                f = simulate_ice(p.combination, pars, trial.l_mtc, protocols[i], times=p.times[i],
-                                 backend="python").F_MTC
+                pr = protocols[i]
+                f = model.simulate(trial.l_mtc, p.times[i], pr.t_on, pr.t_off, pr.t_end,
+                                   rtol=1e-8)["F_MTC"]
                 out.append(p.sqrt_w[i] * (f - p.data[i]))
             return np.concatenate(out)
-        except MusclebenchError:
+        except (MusclebenchError, ArithmeticError, ValueError, RuntimeError):
             return p.penalty()
 
 
@@ -148,6 +165,47 @@ def reduced_problem(quick: bool, max_nfev: int) -> dict:
             "musclebench_s": mb_wall, "musclebench_sse": res.sse, "musclebench_nfev": res.nfev,
             "plain_s": plain_wall, "plain_sse": plain_sse, "plain_residual_calls": plain_nfev,
             "speedup": plain_wall / mb_wall}
+
+
+def cli_compare(extra: list[str], env: dict | None = None) -> float:
+    """Wall time of ``musclebench compare datasets/piglet EXTRA`` in a fresh interpreter."""
+    args = [sys.executable, "-m", "musclebench", "compare", str(DATASET), "--format", "json",
+            *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT,
+                          env={**os.environ, **(env or {})})
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"compare {' '.join(extra)} failed ({proc.returncode}):\n{proc.stderr}")
+    return wall
+
+
+def plugin_vs_builtin() -> dict:
+    """Part 4: the example tanh branch against the built-in exponential one, same run."""
+    from bench_simulate import install_examples
+
+    target = install_examples()
+    env = {"PYTHONPATH": os.pathsep.join([target, os.environ.get("PYTHONPATH", "")])}
+    out = {}
+    for branch in ("tanh", "exponential", "tanh", "exponential"):  # warm both, then time both
+        out[branch] = cli_compare(["--eccentric", branch], env)
+    out["ratio"] = out["tanh"] / out["exponential"]
+    return out
+
+
+def cold_start(warm_s: float) -> dict:
+    """Part 5: the default comparison with empty kernel and numba caches."""
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="mb-cold-")
+    env = {"MUSCLEBENCH_CACHE_DIR": cache, "NUMBA_CACHE_DIR": os.path.join(cache, "numba")}
+    t0 = time.perf_counter()
+    args = [sys.executable, "-m", "musclebench", "compare", str(DATASET), "--format", "json"]
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, env={**os.environ, **env})
+    wall = time.perf_counter() - t0
+    said = "compiling" in proc.stderr
+    return {"cold_s": wall, "warm_s": warm_s, "ratio": wall / warm_s, "announced": said,
+            "returncode": proc.returncode}
 
 
 def main(argv=None) -> int:
@@ -200,6 +258,21 @@ def main(argv=None) -> int:
     print(f"{'residual-vector evaluations':34}{r['musclebench_nfev']:14d}"
           f"{r['plain_residual_calls']:14d}")
     print(f"speed-up: {r['speedup']:.1f}x")
+    _hr("4. compare --eccentric tanh (example plugin) vs --eccentric exponential (built-in)")
+    pv = plugin_vs_builtin()
+    out["plugin_vs_builtin"] = pv
+    print(f"{'':34}{'tanh':>14}{'exponential':>14}")
+    print(f"{'wall time [s]':34}{pv['tanh']:14.1f}{pv['exponential']:14.1f}   ratio "
+          f"{pv['ratio']:.2f} (target <= 1.5: {'OK' if pv['ratio'] <= 1.5 else 'MISSED'})")
+
+    if not a.skip_default:
+        _hr("5. cold start: default comparison with empty kernel caches")
+        cs = cold_start(out["default"]["wall_s"])
+        out["cold_start"] = cs
+        print(f"{'':34}{'cold':>14}{'warm':>14}")
+        print(f"{'wall time [s]':34}{cs['cold_s']:14.1f}{cs['warm_s']:14.1f}   ratio "
+              f"{cs['ratio']:.2f} (target <= 2: {'OK' if cs['ratio'] <= 2 else 'MISSED'}); "
+              f"'compiling' announced on stderr: {cs['announced']}")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2, default=float) + "\n")
         print(f"\nwrote {a.json}")

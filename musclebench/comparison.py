@@ -208,6 +208,9 @@ def compare(
     registry=None,
     combos: Optional[Sequence[Combination]] = None,
     progress: Optional[Callable[[int, int, FitResult], None]] = None,
+    fit_timeout: Optional[float] = None,
+    scheduler_timeout: float = 10.0,
+    isolate: bool = False,
 ) -> Ranking:
     """Fit every combination (or the chosen subset) to ``dataset`` and rank them.
 
@@ -230,6 +233,14 @@ def compare(
         ``resume=True`` reuses; the ranking files are written by :func:`musclebench.report`.
     progress
         Called as ``progress(done, total, result)`` after each fit.
+    fit_timeout
+        Wall-clock limit [s] per combination; a fit still running then is stopped and becomes
+        a ``failed`` row with the reason (``None``: no limit). Implies worker processes.
+    scheduler_timeout
+        Seconds to wait for the Dask scheduler.
+    isolate
+        Run fits in worker processes even with ``jobs=1`` (a crashing plugin then fails only
+        its own combination).
 
     Returns
     -------
@@ -252,7 +263,8 @@ def compare(
         raise FitError("no combination to fit")
     if fit:
         known = set().union(*(c.specs() for c in combos))
-        unknown = [n for n in fit if n not in known and not n.startswith("switch.")]
+        known |= _switch_names(dataset, switching)
+        unknown = [n for n in fit if n not in known]
         if unknown:
             raise FitError(f"--fit: no combination has parameter(s) {', '.join(unknown)}")
     if fix:
@@ -264,6 +276,8 @@ def compare(
             c.parameters(None, {k: v for k, v in fix.items() if k in c.specs()})
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
+    if output is not None:
+        _check_foreign(Path(output), dataset, dataset_hash, resume)
     results: dict[str, FitResult] = {}
     pending: list[Combination] = []
     for comb in combos:
@@ -277,11 +291,20 @@ def compare(
         for r in results.values():
             progress(len(results), total, r)
 
+    transient: set[str] = set()  # worker died / time limit: not saved, so --resume retries
+
+    def lost(i: int, reason: str) -> FitResult:
+        comb = pending[i]
+        transient.add(comb.name)
+        return FitResult(comb.name, comb.key, "failed", message=f"{comb.name}: {reason}",
+                         n_points=dataset.n_points)
+
     def done(i: int, res: FitResult) -> None:
         results[res.combination] = res
-        if fits_dir is not None:
+        if fits_dir is not None and res.combination not in transient:
             write_json(fits_dir / f"{_safe(res.combination)}.json", {
                 "fingerprint": _fingerprint(dataset_hash, res.combination, settings),
+                "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
                 "result": res.to_dict(),
             })
         if progress:
@@ -291,7 +314,8 @@ def compare(
     # on the order.
     pending.sort(key=lambda c: -_cost_estimate(dataset, c))
     tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
-    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done)
+    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+              timeout=fit_timeout or None, isolate=isolate, scheduler_timeout=scheduler_timeout)
     ordered = {c.name: results[c.name] for c in combos}
     return Ranking(dataset.name, dataset_hash, settings, ordered)
 
@@ -324,9 +348,95 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
         blob = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings):
+    if not isinstance(blob, dict) or \
+            blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings):
         return None
     try:
-        return FitResult.from_dict(blob["result"])
-    except (KeyError, TypeError):
+        res = FitResult.from_dict(blob["result"])
+    except Exception:  # noqa: BLE001 - any corrupt content: refit
         return None
+    return res if _well_formed(res, comb) else None
+
+
+def _is_num(x: Any, allow_nan: bool = True) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and (
+        allow_nan or math.isfinite(x))
+
+
+def _well_formed(res: FitResult, comb: Combination) -> bool:
+    """Whether a fit read back from a file has the right field types (else it is refitted)."""
+    try:
+        ok = (res.combination == comb.name and tuple(res.key) == tuple(comb.key)
+              and res.status in ("ok", "failed") and isinstance(res.message, str)
+              and isinstance(res.values, dict) and isinstance(res.free, list)
+              and isinstance(res.stderr, dict)
+              and all(isinstance(k, str) and _is_num(v) for k, v in res.values.items())
+              and all(isinstance(n, str) and n in res.values for n in res.free)
+              and all(v is None or _is_num(v) for v in res.stderr.values())
+              and all(isinstance(c, tuple) and len(c) == 3 and _is_num(c[2])
+                      for c in res.correlated)
+              and _is_num(res.sse) and all(_is_num(x) for x in res.start_sse)
+              and all(isinstance(getattr(res, f), int) and not isinstance(getattr(res, f), bool)
+                      and getattr(res, f) >= 0
+                      for f in ("n_points", "k", "n_starts", "n_best", "nfev"))
+              and _is_num(res.seconds))
+        if ok and res.status == "ok":
+            ok = math.isfinite(res.sse) and res.sse >= 0 and res.n_points > 0
+        return bool(ok)
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def _switch_names(dataset, switching: str) -> set[str]:
+    """Qualified names of the switching-time parameters ``--fit`` may name."""
+    if switching == "shared":
+        return {"switch.t_on", "switch.t_off"}
+    if switching == "per-trial":
+        return {f"switch.{t.id}.{k}" for t in dataset.trials for k in ("t_on", "t_off")}
+    return set()
+
+
+#: What ``compare --output DIR`` writes; only these are cleared for another dataset.
+OUTPUT_FILES = ("ranking.csv", "ranking.json", "parameters.csv", "report.md")
+
+
+def _check_foreign(out: Path, dataset, dataset_hash: str, resume: bool) -> None:
+    """Results of another dataset in ``out``: refuse to resume there, else clear them."""
+    import sys
+
+    owner = None
+    for probe in [out / "ranking.json"] + sorted((out / "fits").glob("*.json"))[:1]:
+        try:
+            blob = json.loads(probe.read_text())
+        except (OSError, ValueError, RecursionError):
+            continue
+        if isinstance(blob, dict) and isinstance(blob.get("dataset"), dict):
+            owner = blob["dataset"]
+            break
+        if isinstance(blob, dict) and isinstance(blob.get("dataset_sha256"), str):
+            owner = {"sha256": blob["dataset_sha256"], "name": blob.get("dataset_name")}
+            break
+    if owner is None or owner.get("sha256") == dataset_hash:
+        return
+    from .report.files import printable
+
+    other = printable(owner.get("name") or "?")
+    if resume:
+        raise FitError(
+            f"--output {out}: holds results of another dataset ({other}, sha256 "
+            f"{str(owner.get('sha256'))[:12]}), not of {printable(dataset.name)} "
+            f"({dataset_hash[:12]}); --resume would mix them. Use another directory, or run "
+            "without --resume to replace them")
+    removed = 0
+    for name in OUTPUT_FILES:
+        try:
+            (out / name).unlink()
+            removed += 1
+        except FileNotFoundError:
+            pass
+    for sub, pattern in (("fits", "*.json"), ("figures", "*.png")):
+        for f in (out / sub).glob(pattern):
+            f.unlink()
+            removed += 1
+    print(f"musclebench: warning: --output {out}: removed {removed} result files of another "
+          f"dataset ({other}, sha256 {str(owner.get('sha256'))[:12]})", file=sys.stderr)

@@ -38,22 +38,80 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM received (raised in the main thread, like KeyboardInterrupt for SIGINT)."""
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised in a subprocess test
+    raise Terminated()
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    from ..report.files import printable
+
+    print(f"musclebench: warning: {printable(message)}", file=sys.stderr)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    import signal
+    import threading
+    import warnings
+
+    from ._validate import check, output_lock_dir
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
+    lock = None
     try:
+        check(args)  # every option, before any work (UsageError: exit 2)
+        lock_dir = output_lock_dir(args)
+        if lock_dir is not None:
+            from ..report.files import OutputLock
+
+            lock = OutputLock(lock_dir).acquire()
         return int(args.func(args) or 0)
     except MusclebenchError as exc:
-        print(f"musclebench: error: {exc}", file=sys.stderr)
+        from ..report.files import printable
+
+        msg = "\n".join(printable(line) for line in str(exc).split("\n"))
+        print(f"musclebench: error: {msg}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("musclebench: interrupted", file=sys.stderr)
+        print("musclebench: interrupted" + _kept(args), file=sys.stderr)
         return 130
+    except Terminated:
+        print("musclebench: terminated" + _kept(args), file=sys.stderr)
+        return 143
     except BrokenPipeError:
         return 0
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"musclebench: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except RecursionError:
+        print("musclebench: error: input nested too deeply", file=sys.stderr)
+        return 2
+    finally:
+        if lock is not None:
+            lock.release()
+        warnings.showwarning = old_show
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _kept(args) -> str:
+    if getattr(args, "command", None) == "compare" and getattr(args, "output", None):
+        return (f"; finished fits are kept in {args.output}/fits (rerun with --resume to "
+                "continue)")
+    return ""
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,8 +23,22 @@ def parse_assignments(items: Optional[Iterable[str]], option: str = "--set") -> 
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise ParameterError(f"{option} {item!r}: expected NAME=VALUE, e.g. activation.m=12")
-        out[name.strip()] = as_float(value.strip(), name.strip())
+        text = value.strip()
+        v = as_float(text, name.strip())
+        if v == 0.0 and _nonzero_literal(text):
+            raise ParameterError(f"{option} {item!r}: {text} underflows to 0.0 in double "
+                                 "precision (smallest positive value is about 5e-324)")
+        if v != 0.0 and abs(v) < 2.2250738585072014e-308:
+            raise ParameterError(f"{option} {item!r}: {text} is below the normal double "
+                                 "precision range (about 2.2e-308) and would lose precision")
+        out[name.strip()] = v
     return out
+
+
+def _nonzero_literal(text: str) -> bool:
+    """Whether a number literal has a non-zero digit in its mantissa (``1e-400``, not ``0e5``)."""
+    mantissa = text.lower().split("e")[0]
+    return any(c in "123456789" for c in mantissa)
 
 
 def format_table(rows: Sequence[Mapping[str, Any]], columns: Optional[Sequence[str]] = None,

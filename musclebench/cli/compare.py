@@ -11,6 +11,8 @@ from ._common import emit, format_table, parse_assignments
 # and --help do not pay for them.
 
 DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: lmfit is slow)
+#: Default ``--fit-timeout`` [s]: far above any fit of the bundled plugins (seconds to minutes).
+DEFAULT_FIT_TIMEOUT = 1800.0
 
 
 def _names(values):
@@ -44,6 +46,12 @@ def register(sub) -> None:
     p.add_argument("--max-nfev", type=int, default=60, help="evaluations per start (default 60)")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:port)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="S",
+                   help="give up connecting to --scheduler after S seconds (default 10)")
+    p.add_argument("--fit-timeout", type=float, default=DEFAULT_FIT_TIMEOUT, metavar="S",
+                   help="wall-clock limit per combination fit; a fit still running after S "
+                        "seconds is stopped and reported as failed (default "
+                        f"{DEFAULT_FIT_TIMEOUT:g}; 0: no limit)")
     p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
@@ -68,7 +76,9 @@ class Progress:
         sys.stderr.flush()
 
     def __call__(self, done: int, total: int, res) -> None:
-        label = f"{res.combination} {res.status}"
+        from ..report.files import printable
+
+        label = printable(f"{res.combination} {res.status}")
         if self.tty:
             self._draw(done, label)
             if done == total:
@@ -85,6 +95,7 @@ def run(args) -> int:
     from ..fit.problem import DEFAULT_WINDOW
     from ..model.combination import combinations
     from ..registry import get_registry
+    from ..report.files import printable
 
     if args.resume and not args.output:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
@@ -100,7 +111,8 @@ def run(args) -> int:
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
         fix=parse_assignments(args.fix, "--fix"), max_nfev=args.max_nfev, jobs=jobs,
         scheduler=args.scheduler, output=args.output, resume=args.resume,
-        progress=Progress(len(combos)),
+        progress=Progress(len(combos)), fit_timeout=args.fit_timeout or None,
+        scheduler_timeout=args.scheduler_timeout, isolate=True,
     )
     if args.output:
         from ..report.compare_report import write_compare_outputs
@@ -113,7 +125,7 @@ def run(args) -> int:
         emit(ranking.to_csv())
     else:
         cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic")]
-        emit(f"dataset {dataset.name} ({len(dataset.trials)} trials, {dataset.n_points} points); "
+        emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, {dataset.n_points} points); "
              f"ranked by AIC\n")
         emit(format_table(ranking.rows, cols, floatfmt=".5g"))
         for row in ranking.rows:
@@ -121,7 +133,7 @@ def run(args) -> int:
                 msg = row["message"]
                 if not msg.startswith(row["combination"]):
                     msg = f"{row['combination']}: {msg}"
-                emit(f"failed: {msg}\n")
+                emit(f"failed: {printable(msg)}\n")
         best = ranking.best
         if best:
             emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")

@@ -69,9 +69,11 @@ def _check(args: argparse.Namespace) -> int:
     from ..data.summary import summary_line
 
     ds = load_dataset(args.path)  # DatasetError lists every problem; main() exits 2
-    emit(summary_line(ds) + "\n")
+    from ..report.files import printable
+
+    emit(printable(summary_line(ds)) + "\n")
     for tid, note in ds.metadata.notes.items():
-        emit(f"  note {tid}: {note}\n")
+        emit(f"  note {printable(tid)}: {printable(note)}\n")
     return 0
 
 
@@ -112,9 +114,11 @@ def _plot(args: argparse.Namespace) -> int:
     from ..data.plot import save_plot
 
     ds = load_dataset(args.path)
-    out = Path(args.output) if args.output else Path(f"{ds.name}.png")
+    from ..report.files import printable, safe_filename
+
+    out = Path(args.output) if args.output else Path(f"{safe_filename(ds.name)}.png")
     save_plot(ds, out, overlay=args.overlay, trials=args.trials)
-    emit(f"wrote {out}\n")
+    emit(f"wrote {printable(out)}\n")
     return 0
 
 

@@ -70,3 +70,7 @@ class IllPosedStateError(SimulationError):
 
 class FitError(MusclebenchError):
     """A fit could not be set up or did not run."""
+
+
+class DatasetWarning(UserWarning):
+    """Implausible but possible data (a dead channel, a spike, forces near F_max)."""

@@ -67,7 +67,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     old_term = None
     if threading.current_thread() is threading.main_thread():
         old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    from ..errors import DatasetWarning
+
     old_show = warnings.showwarning
+    old_filters = warnings.filters[:]
+    warnings.filterwarnings("always", category=DatasetWarning)
     warnings.showwarning = _show_warning
     lock = None
     try:
@@ -103,6 +107,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if lock is not None:
             lock.release()
         warnings.showwarning = old_show
+        warnings.filters[:] = old_filters
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
 

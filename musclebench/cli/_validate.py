@@ -51,6 +51,9 @@ def finite(option: str, value: Optional[float], *, lo: Optional[float] = None,
     if not math.isfinite(value):
         raise UsageError(f"{option} {value!r}: must be a finite number{unit}")
     if lo is not None and (value < lo or (lo_open and value == lo)):
+        if lo == 0:
+            rel = "positive" if lo_open else "non-negative (it is negative)"
+            raise UsageError(f"{option} {value!r}: must be {rel}{unit}")
         rel = ">" if lo_open else ">="
         raise UsageError(f"{option} {value!r}: must be {rel} {lo:g}{unit}")
     if hi is not None and (value > hi or (hi_open and value == hi)):
@@ -129,8 +132,6 @@ def scheduler_address(option: str, value: Optional[str]) -> None:
 
 # -- output locations -----------------------------------------------------------------------
 def _writable_dir(option: str, d: Path, shown: Path) -> None:
-    if not d.exists():
-        raise UsageError(f"{option} {shown}: parent directory {d} does not exist")
     if not d.is_dir():
         raise UsageError(f"{option} {shown}: {d} is not a directory")
     if not os.access(d, os.W_OK | os.X_OK):
@@ -175,10 +176,14 @@ def output_file(option: str, value: Optional[str], suffixes: Iterable[str] = ())
         raise UsageError(f"{option} {value}: exists and is not a regular file")
     if p.exists() and not os.access(p, os.W_OK):
         raise UsageError(f"{option} {value}: file is not writable")
-    _writable_dir(option, p.parent if str(p.parent) else Path("."), p)
+    anc = _existing_parent(p.parent)  # missing directories are created
+    if not anc.is_dir():
+        raise UsageError(f"{option} {value}: {anc} is a file, not a directory")
+    _writable_dir(option, anc, p)
     suffixes = tuple(suffixes)
     if suffixes and p.suffix.lower() not in suffixes:
-        raise UsageError(f"{option} {value}: expected a file ending in {', '.join(suffixes)}")
+        raise UsageError(f"{option} {value}: unsupported format {p.suffix!r} (expected "
+                         f"{', '.join(suffixes)})")
     return p
 
 
@@ -260,10 +265,12 @@ def _compare(args: Any) -> None:
 
 
 def _simulate(args: Any) -> None:
-    finite("--l-mtc", args.l_mtc, lo=0.0, lo_open=True, hi=2.0, what="m")
-    finite("--dt", args.dt, lo=0.0, lo_open=True, what="s")
+    # order and signs of --t-on/--t-off/--t-end and --dt > 0 are checked by Protocol (same
+    # messages as the library); here: finiteness, the sample count and the output file
+    for name in ("l_mtc", "t_on", "t_off", "t_end", "dt"):
+        finite(f"--{name.replace('_', '-')}", getattr(args, name))
+    finite("--t-end", args.t_end, hi=MAX_T_END, what="s")
     samples(args.t_end, args.dt, "--dt")
-    _protocol(args)
     output_file("--output", args.output)
 
 
@@ -324,7 +331,7 @@ def _datasets(args: Any) -> None:
         if sub != "generate-piglet" and same_place(args.src, args.dest):
             raise UsageError(f"DEST {args.dest}: is the source directory")
         if sub == "import-herzog":
-            finite("--t-end", args.t_end, lo=0.0, lo_open=True, hi=7.5, what="s")
+            finite("--t-end", args.t_end, what="s")  # the range is the importer's check
     if sub == "generate-piglet" and args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed {args.seed}: must be a non-negative integer")
 

@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
+import stat
+import unicodedata
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import DatasetError, DatasetWarning
 from .schema import CSV_NAME, TOML_NAME, DatasetMetadata, Truth, metadata_problems
 from .tomlwriter import dumps as toml_dumps
 from .trials_csv import ParsedTrial, parse_trials, render_trials
@@ -238,9 +242,80 @@ def _toml_problem(exc: tomllib.TOMLDecodeError) -> str:
     return f"{TOML_NAME}: malformed TOML: {msg}"
 
 
-def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None
+#: Largest accepted size of either dataset file [bytes] (a 1 kHz ICE is ~40 kB per second).
+MAX_FILE_BYTES = 256 * 1024 * 1024
+
+
+def read_input(path: PathLike, what: Optional[str] = None, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    Devices (``/dev/zero``), FIFOs, sockets and directories are refused without being opened
+    for reading (so nothing blocks or reads forever); symbolic links to regular files are fine.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        With a message naming the file, for anything else.
+    """
+    p = Path(path)
+    what = what or str(p)
+    st = os.stat(p)  # FileNotFoundError passes through
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)"
+                if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode)
+                or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise ValueError(f"{what}: is {kind}; expected a regular file")
+    if st.st_size > limit:
+        raise ValueError(f"{what}: {st.st_size:,} bytes is larger than the limit of "
+                         f"{limit:,} bytes")
+    fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{what}: larger than the limit of {limit:,} bytes")
+    return data
+
+
+_ID_KEY = re.compile(r"[^0-9a-zA-Z_]")
+
+
+def _bad_chars(text: str) -> bool:
+    return any(unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp") for c in text)
+
+
+def _name_problems(meta: Optional[DatasetMetadata], ids: Sequence[str]) -> list[str]:
+    """Names that would be unsafe on a terminal, or trial ids that collide as parameter names."""
+    from ..report.files import printable
+
+    problems = []
+    if meta is not None and _bad_chars(meta.name):
+        problems.append(f"{TOML_NAME} field 'name': {printable(meta.name)!r} contains control "
+                        "characters (line breaks, NUL, escape sequences are not allowed)")
+    seen: dict[str, str] = {}
+    for tid in ids:
+        if _bad_chars(tid):
+            problems.append(f"{CSV_NAME}: trial id {printable(tid)!r} contains control "
+                            "characters")
+        key = _ID_KEY.sub("_", tid)
+        if key in seen and seen[key] != tid:
+            problems.append(f"{CSV_NAME}: trial ids {seen[key]!r} and {tid!r} differ only in "
+                            f"punctuation; both become the parameter name 'switch.{key}' "
+                            "(rename one of them)")
+        seen.setdefault(key, tid)
+    return problems
+
+
+def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None,
+                   warnings_out: Optional[list[str]] = None
                    ) -> tuple[DatasetMetadata, tuple[Trial, ...]]:
-    """Check the contents of both files; raise :class:`DatasetError` with every problem."""
+    """Check the contents of both files; raise :class:`DatasetError` with every problem.
+
+    Implausible-but-possible findings (:mod:`musclebench.data.plausibility`) are appended to
+    ``warnings_out`` when given.
+    """
     problems: list[str] = []
     meta: Optional[DatasetMetadata] = None
     try:
@@ -249,6 +324,8 @@ def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None
         problems.append(f"{TOML_NAME}: not UTF-8 text ({exc})")
     except tomllib.TOMLDecodeError as exc:
         problems.append(_toml_problem(exc))
+    except RecursionError:
+        problems.append(f"{TOML_NAME}: malformed TOML: values nested too deeply")
     else:
         meta, mp = metadata_problems(raw)
         problems += mp
@@ -263,6 +340,14 @@ def validate_bytes(toml_bytes: bytes, csv_bytes: bytes, path: object = None
         problems += cp
     if meta is not None:
         problems += _cross_problems(meta, parsed, ids)
+    problems += _name_problems(meta, ids)
+    if meta is not None and not problems:
+        from .plausibility import check_plausibility
+
+        errors, warns = check_plausibility(meta, parsed)
+        problems += errors
+        if warnings_out is not None:
+            warnings_out += warns
     if problems or meta is None:
         raise DatasetError(problems or [f"{TOML_NAME}: invalid"], path)
     trials = tuple(Trial(p.id, p.l_mtc, p.time, p.force) for p in parsed)
@@ -315,15 +400,20 @@ def load_dataset(path: PathLike) -> Dataset:
     for name in (TOML_NAME, CSV_NAME):
         f = p / name
         try:
-            data[name] = f.read_bytes()
+            data[name] = read_input(f, name)
         except FileNotFoundError:
             problems.append(f"{name}: missing file (a dataset directory holds {TOML_NAME} "
                             f"and {CSV_NAME})")
+        except ValueError as exc:
+            problems.append(str(exc))
         except OSError as exc:
             problems.append(f"{name}: cannot read: {exc}")
     if problems:
         raise DatasetError(problems, p)
-    meta, trials = validate_bytes(data[TOML_NAME], data[CSV_NAME], p)
+    found: list[str] = []
+    meta, trials = validate_bytes(data[TOML_NAME], data[CSV_NAME], p, warnings_out=found)
+    for w in found:
+        warnings.warn(f"dataset {p}: {w}", DatasetWarning, stacklevel=2)
     return Dataset(p, meta, trials, _digest=_digest(data[TOML_NAME], data[CSV_NAME]))
 
 

@@ -1,0 +1,169 @@
+"""Plausibility of a dataset against its own model parameters (preset and fixed values).
+
+:func:`check_plausibility` returns ``(errors, warnings)``:
+
+errors (the dataset is refused; :func:`musclebench.data.load_dataset` raises)
+    - the robust peak force is above :data:`FORCE_ERROR_FACTOR` x F_max when F_max is held
+      fixed by the dataset, or above :data:`FORCE_ERROR_FACTOR_PRESET` x F_max when F_max is
+      only the preset's start value (forces in mN?);
+    - an MTC length at which the model has no static equilibrium at rest, or where the CE
+      would rest beyond :data:`L_CE_MAX_REL` x l_opt or the passive force would exceed
+      :data:`PASSIVE_ERROR_FACTOR` x F_max (a length in mm, or far outside the muscle's range);
+      such lengths would crash or mislead every simulation;
+    - a stimulation lasting more than :data:`MAX_STIMULATION` s (times in ms?), or sample times
+      that end before the stimulation starts.
+
+warnings (printed, the dataset is still used)
+    - the robust peak above :data:`FORCE_WARN_FACTOR` (fixed F_max) or
+      :data:`FORCE_WARN_FACTOR_PRESET` (preset F_max) x F_max, but below the error, or below
+      :data:`FORCE_LOW_FACTOR` x F_max (forces in kN?);
+    - a dead channel: a trial whose force is constant (e.g. all zero);
+    - a single spike: one sample far above everything else in its trial;
+    - a passive force at rest above :data:`PASSIVE_WARN_FACTOR` x F_max.
+
+The model quantities come from the dataset's preset with its fixed parameters, evaluated with
+the reference combination (:data:`musclebench.analyses.DEFAULT_COMBINATION`, or the dataset's
+``truth.combination``). If the parameters cannot be built, the model checks are skipped.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+FORCE_ERROR_FACTOR = 3.0
+#: The same when F_max is only the preset's start value (fitted, another animal's, ...).
+FORCE_ERROR_FACTOR_PRESET = 30.0
+FORCE_WARN_FACTOR = 1.5
+FORCE_WARN_FACTOR_PRESET = 5.0
+FORCE_LOW_FACTOR = 1e-3
+PASSIVE_ERROR_FACTOR = 3.0
+PASSIVE_WARN_FACTOR = 1.5
+L_CE_MAX_REL = 2.0
+MAX_STIMULATION = 60.0
+#: A spike: one sample above SPIKE_FACTOR x the trial's next-highest sample (and above 1 N).
+SPIKE_FACTOR = 3.0
+
+
+def _model(meta):
+    """(combination, parameters) of the reference model for this metadata, or None."""
+    try:
+        from .. import combination
+        from ..analyses import DEFAULT_COMBINATION
+
+        names = DEFAULT_COMBINATION
+        if meta.truth is not None and meta.truth.combination.count("/") == 2:
+            names = tuple(meta.truth.combination.split("/"))
+        comb = combination(*names)
+        fixed = {k: v for k, v in meta.fixed_parameters.items() if k in comb.specs()}
+        return comb, comb.parameters(meta.preset, fixed)
+    except Exception:  # noqa: BLE001 - unknown preset etc. are reported elsewhere
+        return None
+
+
+def robust_peak(force: np.ndarray) -> float:
+    """The peak force ignoring up to a few isolated samples (the 3rd-highest value)."""
+    f = np.sort(np.asarray(force, float))
+    return float(f[-min(3, f.size)]) if f.size else 0.0
+
+
+def rest_state(comb, params, l_mtc: float) -> tuple[Optional[float], Optional[float], str]:
+    """(l_CE, passive force) of the static equilibrium at rest, or (None, None, reason)."""
+    from ..simulate import initial_length
+
+    try:
+        slack = comb.series.slack_length(params.series)
+        if l_mtc <= slack:
+            return None, None, (f"not longer than the SEE slack length l_SEE0 = {slack:g} m "
+                                "(no isometric equilibrium)")
+        l_ce = float(initial_length(comb, params, float(l_mtc)))
+        force = float(comb.series.see_force(l_mtc - l_ce, params.series))
+    except Exception as exc:  # noqa: BLE001 - any failure means: no usable equilibrium
+        return None, None, f"no static equilibrium at rest ({type(exc).__name__}: {exc})"
+    if not (math.isfinite(l_ce) and math.isfinite(force)):
+        return None, None, "no finite static equilibrium at rest"
+    return l_ce, force, ""
+
+
+def length_problem(comb, params, l_mtc: float) -> tuple[Optional[str], Optional[str]]:
+    """(error, warning) for one MTC length under a model (each None if fine)."""
+    ce = params.ce
+    ref = f"l_SEE0 + l_opt = {params.series.l_SEE0 + ce.l_opt:g} m" \
+        if hasattr(params.series, "l_SEE0") else f"l_opt = {ce.l_opt:g} m"
+    l_ce, force, why = rest_state(comb, params, l_mtc)
+    if l_ce is None:
+        return f"l_MTC = {l_mtc:g} m: {why}; the model's reference length is {ref}", None
+    if l_ce > L_CE_MAX_REL * ce.l_opt:
+        return (f"l_MTC = {l_mtc:g} m: the CE would rest at {l_ce / ce.l_opt:.3g} l_opt (> "
+                f"{L_CE_MAX_REL:g} l_opt) with a passive force of {force:.4g} N; far longer "
+                f"than the model's reference length {ref} (lengths are in metres)"), None
+    if force > PASSIVE_ERROR_FACTOR * ce.F_max:
+        return (f"l_MTC = {l_mtc:g} m: the passive force at rest would be {force:.4g} N = "
+                f"{force / ce.F_max:.3g} F_max (> {PASSIVE_ERROR_FACTOR:g} F_max = "
+                f"{PASSIVE_ERROR_FACTOR * ce.F_max:g} N); far longer than the model's "
+                f"reference length {ref}"), None
+    if force > PASSIVE_WARN_FACTOR * ce.F_max:
+        return None, (f"l_MTC = {l_mtc:g} m: passive force at rest {force:.4g} N = "
+                      f"{force / ce.F_max:.3g} F_max; unusually long for {ref}")
+    return None, None
+
+
+def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
+    """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``."""
+    errors: list[str] = []
+    warns: list[str] = []
+    p = meta.protocol
+    if p.t_off - p.t_on > MAX_STIMULATION:
+        errors.append(f"dataset.toml field 'protocol': stimulation from {p.t_on:g} to "
+                      f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
+                      "protocol and times must be in seconds (are they in ms?)")
+    model = _model(meta)
+    fmax = model[1].ce.F_max if model else meta.fixed_parameters.get("ce.F_max")
+    fixed = "ce.F_max" in meta.fixed_parameters
+    limit = FORCE_ERROR_FACTOR if fixed else FORCE_ERROR_FACTOR_PRESET
+    warn_at = FORCE_WARN_FACTOR if fixed else FORCE_WARN_FACTOR_PRESET
+    source = "held fixed by the dataset" if fixed else f"of preset {meta.preset!r}"
+    checked: dict[float, tuple[Optional[str], Optional[str]]] = {}
+    for tr in trials:
+        tid = tr.id
+        t = np.asarray(tr.time, float)
+        f = np.asarray(tr.force, float)
+        if t.size and t[-1] < p.t_on:
+            errors.append(f"trials.csv: trial {tid!r} ends at {t[-1]:g} s, before the "
+                          f"stimulation starts (protocol.t_on = {p.t_on:g} s): times and "
+                          "protocol must both be in seconds")
+        dead = bool(f.size) and float(np.max(f)) == float(np.min(f))
+        if dead:
+            warns.append(f"trials.csv: trial {tid!r}: force is constant at {f[0]:g} N over "
+                         f"all {f.size} samples (a dead channel?)")
+        if f.size >= 3 and not dead:
+            order = np.argsort(f)
+            top, second = float(f[order[-1]]), float(f[order[-2]])
+            if top > 1.0 and top > SPIKE_FACTOR * max(second, 0.0) + 1.0:
+                i = int(order[-1])
+                warns.append(f"trials.csv: trial {tid!r}: a single spike of {top:.6g} N at "
+                             f"t = {t[i]:g} s (the next-highest sample is {second:.6g} N)")
+        peak = robust_peak(f)
+        if fmax and not dead:
+            if peak > limit * fmax:
+                errors.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
+                              f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source}; at most "
+                              f"{limit:g} x F_max is accepted); forces must be in newtons "
+                              "(are they in mN?)")
+            elif peak > warn_at * fmax:
+                warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
+                             f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source})")
+            elif 0 < peak < FORCE_LOW_FACTOR * fmax:
+                warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.3g} N is below "
+                             f"{FORCE_LOW_FACTOR:g} x F_max = {fmax:g} N (forces in kN?)")
+        if model is not None:
+            key = float(tr.l_mtc)
+            if key not in checked:
+                checked[key] = length_problem(*model, key)
+            err, warn = checked[key]
+            if err:
+                errors.append(f"trials.csv: trial {tid!r}: {err}")
+            elif warn:
+                warns.append(f"trials.csv: trial {tid!r}: {warn}")
+    return errors, warns

@@ -98,6 +98,10 @@ def setup(args) -> dict[str, Any]:
                         args.t_off if getattr(args, "t_off", None) is not None else prot.t_off,
                         args.t_end if getattr(args, "t_end", None) is not None else prot.t_end)
     info["protocol"] = prot
+    if getattr(args, "dt", None) is not None and getattr(args, "command", "") != "design":
+        from ._validate import samples
+
+        samples(prot.t_end, args.dt, "--dt", count=len(info["lengths"]))
     if args.preset:
         info["preset"] = args.preset
     if not info["preset"]:
@@ -114,7 +118,20 @@ def setup(args) -> dict[str, Any]:
 
 
 def parameters_for(comb, info):
-    return resolve_parameters(comb, info["preset"], info["values"], info["fixed"])
+    params = resolve_parameters(comb, info["preset"], info["values"], info["fixed"])
+    check_lengths(comb, params, info.get("lengths") or ())
+    return params
+
+
+def check_lengths(comb, params, lengths, option: str = "--l-mtc") -> None:
+    """Refuse MTC lengths without a usable static equilibrium (before any simulation)."""
+    from ..data.plausibility import length_problem
+    from ..errors import ProtocolError
+
+    for l_mtc in lengths:
+        error, _ = length_problem(comb, params, float(l_mtc))
+        if error:
+            raise ProtocolError(f"{option} ({comb.name}): {error}")
 
 
 def write_outputs(outdir: Optional[str], stem: str, payload: dict, rows: Sequence[dict],

@@ -65,6 +65,7 @@ def run(args) -> int:
     info = _cli.setup(args)
     comb = _cli.combinations_from(args)[0]
     params = _cli.parameters_for(comb, info)
+    _cli.check_lengths(comb, params, parse_lengths(args.lengths) or (), "--lengths")
     cands = candidate_grid(parse_lengths(args.lengths), _floats(args.durations, "--durations"),
                            _floats(args.tails, "--tails"))
     nuis = [x.strip() for x in args.nuisance.split(",")] if args.nuisance else None

@@ -91,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     preset = None if args.preset.lower() == "none" else reg.preset(args.preset)
     params = comb.parameters(preset, parse_assignments(args.set))
     protocol = Protocol(t_on=args.t_on, t_off=args.t_off, t_end=args.t_end)
+    from ._analysis import check_lengths
+
+    check_lengths(comb, params, [args.l_mtc])
     import numpy as np
 
     # round away the float noise of k·dt so the CSV says 0.15, not 0.15000000000000002

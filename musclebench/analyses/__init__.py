@@ -90,12 +90,18 @@ def load_fit_values(path: str | Path) -> FitValues:
     path = Path(path)
     if path.is_dir() and (path / "ranking.json").is_file():
         path = path / "ranking.json"
+    from ..data.dataset import read_input
+
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = json.loads(read_input(path, f"fit result {path}").decode("utf-8"))
     except FileNotFoundError:
         raise MusclebenchError(f"fit result {path}: no such file") from None
+    except RecursionError:
+        raise MusclebenchError(f"fit result {path}: JSON nested too deeply") from None
     except (OSError, ValueError) as exc:
-        raise MusclebenchError(f"fit result {path}: not readable JSON ({exc})") from None
+        msg = str(exc) if str(exc).startswith("fit result") else f"fit result {path}: not " \
+            f"readable JSON ({exc})"
+        raise MusclebenchError(msg) from None
 
     candidates: list[Any] = []
     if isinstance(doc, Mapping):

@@ -251,7 +251,16 @@ def _compare(args: Any) -> None:
            lo_open=True, hi=3600.0, what="s")
     if args.resume and not args.output:
         raise UsageError("--resume needs --output DIR (where the finished fits are saved)")
-    output_dir("--output", args.output)
+    out = output_dir("--output", args.output)
+    if out is not None:
+        for sub in ("fits", "figures"):
+            if (out / sub).exists() and not (out / sub).is_dir():
+                raise UsageError(f"--output {args.output}: {out / sub} exists and is not a "
+                                 "directory (compare writes its results there)")
+        for name in ("ranking.csv", "ranking.json", "parameters.csv", "report.md"):
+            if (out / name).is_dir():
+                raise UsageError(f"--output {args.output}: {out / name} is a directory "
+                                 "(compare writes a file there)")
     if same_place(args.output, args.path):
         raise UsageError(f"--output {args.output}: is the dataset directory itself")
     if args.fit:

@@ -191,7 +191,7 @@ def test_two_concurrent_runs_same_output(small, tmp_path):
     base = [sys.executable, "-m", "musclebench", "compare", str(small), "--activation", "hatze",
             "--series", "haeufle2014", "--starts", "1", "--max-nfev", "3",
             "--switching", "fixed", "--output", str(out_dir)]
-    first = subprocess.Popen(base + ["--eccentric", "haeufle2014,sleepy", "--fit-timeout", "6",
+    first = subprocess.Popen(base + ["--eccentric", "haeufle2014,sleepy", "--fit-timeout", "4",
                                      "--jobs", "2"], cwd=ROOT, env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

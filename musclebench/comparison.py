@@ -71,14 +71,86 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
     except MusclebenchError as exc:
         reason = str(exc)
     except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
-        reason = f"{type(exc).__name__} raised in sub-model code: {exc}"
+        reason = f"{type(exc).__name__} raised in sub-model code: {exc}{_origin(combination)}"
     return FitResult(combination.name, combination.key, "failed", message=reason,
                      n_points=dataset.n_points)
 
 
-def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings) -> str:
-    blob = json.dumps([__version__, dataset_hash, name, settings.to_dict()], sort_keys=True)
+def _origin(comb: Combination) -> str:
+    """`` (sub-models from: eccentric 'x' of dist 1.0, ...)`` for the non-built-in roles."""
+    try:
+        parts = []
+        for role in ("activation", "eccentric", "series"):
+            sub = comb.submodel(role)
+            _, dist, version, _ = _class_identity(type(sub))
+            if dist != "musclebench":
+                parts.append(f"{role} {sub.name!r} from {dist or type(sub).__module__}"
+                             + (f" {version}" if version else ""))
+        return f" (third-party sub-models: {', '.join(parts)})" if parts else ""
+    except Exception:  # noqa: BLE001 - a best-effort hint
+        return ""
+
+
+def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings,
+                 comb: Optional[Combination] = None) -> str:
+    """What a saved fit must match to be reused: version, data, combination, settings and the
+    code of the combination's sub-models (distribution, version and source of each)."""
+    parts: list[Any] = [__version__, dataset_hash, name, settings.to_dict()]
+    if comb is not None:
+        parts.append(code_identity(comb))
+    blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
+
+
+_CODE_IDS: dict[type, list[Any]] = {}
+
+
+def _class_identity(cls: type) -> list[Any]:
+    """[module.qualname, distribution, version, sha256 of the defining module's source]."""
+    if cls in _CODE_IDS:
+        return _CODE_IDS[cls]
+    import importlib.metadata as md
+    import inspect
+    import sys
+
+    module = sys.modules.get(cls.__module__)
+    digest = None
+    try:
+        src = inspect.getsourcefile(cls) or (module.__file__ if module else None)
+        if src:
+            digest = hashlib.sha256(Path(src).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        pass
+    if digest is None:
+        try:
+            digest = hashlib.sha256(inspect.getsource(cls).encode()).hexdigest()
+        except (OSError, TypeError):
+            digest = None
+    dist = version = None
+    try:
+        top = cls.__module__.split(".")[0]
+        names = md.packages_distributions().get(top) or []
+        if names:
+            dist = names[0]
+            version = md.version(dist)
+    except Exception:  # noqa: BLE001 - metadata is best effort
+        pass
+    ident = [f"{cls.__module__}.{cls.__qualname__}", dist, version, digest]
+    _CODE_IDS[cls] = ident
+    return ident
+
+
+def code_identity(comb: Combination) -> dict[str, list[Any]]:
+    """Per role: the sub-model's class, distribution, version and source hash, so that a
+    changed plugin law invalidates fits saved with the old one."""
+    out: dict[str, list[Any]] = {}
+    for role in ("activation", "eccentric", "series"):
+        sub = comb.submodel(role)
+        out[role] = _class_identity(type(sub))
+        params = getattr(sub, "Parameters", None)
+        if isinstance(params, type):
+            out[role + ".parameters"] = _class_identity(params)
+    return out
 
 
 def _safe(name: str) -> str:
@@ -291,6 +363,7 @@ def compare(
         for r in results.values():
             progress(len(results), total, r)
 
+    by_name = {c.name: c for c in combos}
     transient: set[str] = set()  # worker died / time limit: not saved, so --resume retries
 
     def lost(i: int, reason: str) -> FitResult:
@@ -303,7 +376,8 @@ def compare(
         results[res.combination] = res
         if fits_dir is not None and res.combination not in transient:
             write_json(fits_dir / f"{_safe(res.combination)}.json", {
-                "fingerprint": _fingerprint(dataset_hash, res.combination, settings),
+                "fingerprint": _fingerprint(dataset_hash, res.combination, settings,
+                                            by_name[res.combination]),
                 "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
                 "result": res.to_dict(),
             })
@@ -349,7 +423,7 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
     except (OSError, ValueError):
         return None
     if not isinstance(blob, dict) or \
-            blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings):
+            blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings, comb):
         return None
     try:
         res = FitResult.from_dict(blob["result"])

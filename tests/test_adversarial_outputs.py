@@ -292,3 +292,48 @@ def test_truncated_fit_file_is_refitted(small, tmp_path, monkeypatch):
     again = comparison.compare(ds, resume=True, **kw)
     assert again.rows[0]["status"] == "ok"
     json.loads(path.read_text())  # rewritten whole
+
+
+# -- fingerprints follow the plugin code -------------------------------------------------------
+PLUGIN_SRC = '''
+from musclebench import hookimpl
+from musclebench_plugins.eccentric.haeufle2014 import Haeufle2014
+
+
+class CopyEcc(Haeufle2014):
+    name = "copyecc"
+
+
+class P:
+    __name__ = "copyecc-plugin"
+
+    @hookimpl
+    def register_submodels(self, register):
+        register(CopyEcc())
+'''
+
+
+def test_changed_plugin_source_invalidates_saved_fits(small, tmp_path, monkeypatch):
+    import importlib
+
+    from musclebench.registry import build_registry
+
+    (tmp_path / "copyecc_mod.py").write_text(PLUGIN_SRC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("copyecc_mod")
+    reg = build_registry(extra_plugins=[mod.P()])
+    ds = mb.load_dataset(small)
+    kw = dict(activation=["hatze"], eccentric=["copyecc"], series=["haeufle2014"],
+              registry=reg, starts=1, max_nfev=3, switching="fixed", output=tmp_path / "out")
+    comparison.compare(ds, **kw)
+    calls = []
+    real = comparison.fit_combination
+    monkeypatch.setattr(comparison, "fit_combination",
+                        lambda *a: (calls.append(a[1].name), real(*a))[1])
+    comparison.compare(ds, resume=True, **kw)
+    assert calls == []  # unchanged code: reused
+    with open(tmp_path / "copyecc_mod.py", "a") as fh:
+        fh.write("\n# the law changed here\n")
+    comparison._CODE_IDS.clear()  # a new process would read the file afresh
+    comparison.compare(ds, resume=True, **kw)
+    assert calls == ["hatze/copyecc/haeufle2014"]  # changed code: refitted

@@ -66,7 +66,7 @@ def _row(ranking, name):
 @pytest.mark.parametrize("bad, words", [
     ("exiter", ["worker process exited with code 3"]),
     ("killer", ["worker process was killed by SIGKILL"]),
-    ("raiser", ["RuntimeError", "boom from raiser"]),
+    ("raiser", ["RuntimeError", "boom from raiser", "third-party sub-models: eccentric 'raiser'"]),
 ])
 def test_bad_worker_fails_only_its_combination(bad, words, small, registry):
     ranking = _cmp(small, registry, ["haeufle2014", bad])

@@ -26,8 +26,25 @@ from musclebench.registry import build_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN_DIR = Path(__file__).resolve().parent / "adversarial_plugin"
-sys.path.insert(0, str(PLUGIN_DIR))
-import mb_adversarial_plugins  # noqa: E402
+
+
+
+def _load_plugins():
+    """Import the plugin module by file: putting PLUGIN_DIR on sys.path would expose its
+    .dist-info entry point to every later registry of this test process."""
+    import importlib.util
+
+    name = "mb_adversarial_plugins"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, PLUGIN_DIR / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+mb_adversarial_plugins = _load_plugins()
 
 GOOD = "hatze/haeufle2014/haeufle2014"
 
@@ -249,3 +266,7 @@ def test_refused_scheduler_errors(small_dir, tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "cannot reach the Dask scheduler" in err
     assert "Traceback" not in err
+
+
+def test_test_plugins_do_not_leak_into_the_installed_registry():
+    assert "sleepy" not in build_registry().names("eccentric")

@@ -243,7 +243,7 @@ def _connect(scheduler: str, timeout: float):
 
     th = threading.Thread(target=target, daemon=True, name="musclebench-dask-connect")
     th.start()
-    th.join(timeout + 5.0)
+    th.join(timeout + 1.0)
     if th.is_alive():
         raise MusclebenchError(f"cannot reach the Dask scheduler at {scheduler}: no answer "
                                f"within {timeout:g} s (--scheduler-timeout)")

@@ -119,3 +119,33 @@ def test_option_refused_before_work(name, argv, words, capsys, tmp_path, monkeyp
 
 def test_corpus_size():
     assert len(CASES) >= 60
+
+
+# -- the validation must not refuse what is valid -------------------------------------------------
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    from musclebench.data import load_dataset, write_dataset
+
+    d = tmp_path_factory.mktemp("small") / "ds"
+    write_dataset(load_dataset(PIGLET).subset(["h100", "h110"]), d)
+    return str(d)
+
+
+@pytest.mark.parametrize("extra", [
+    ["--window", "0", "0", "--switching", "fixed"],
+    ["--fit-timeout", "0", "--jobs", "1"],
+    ["--fit", "ce.A_rel0", "switch.h100.t_on", "--window", "0.01", "0.02"],
+    ["--switching", "shared", "--fit", "ce.A_rel0", "switch.t_on"],
+], ids=["window-0-fixed", "no-time-limit", "fit-per-trial-switch", "fit-shared-switch"])
+def test_valid_boundaries_are_accepted(extra, small, capsys):
+    code = main(["compare", small, "--activation", "hatze", "--eccentric", "haeufle2014",
+                 "--series", "haeufle2014", "--starts", "1", "--max-nfev", "3", *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "hatze/haeufle2014/haeufle2014  ok" in out
+
+
+def test_small_set_values_are_accepted(capsys):
+    assert main(["simulate", "--l-mtc", "0.06", "--dt", "0.01", "--set", "activation.c=1e-4",
+                 "--set", "activation.m=12"]) == 0
+    assert capsys.readouterr().out.startswith("time,F_MTC")

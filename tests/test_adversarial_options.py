@@ -91,6 +91,12 @@ CASES = [
     ("velocities-dt-tiny", ["velocities", "--dt", "1e-12"], ["--dt", "samples", "limit"]),
     ("velocities-v-max-negative", ["velocities", "--v-max", "-1"], ["--v-max", "positive"]),
     ("velocities-t-on-nan", ["velocities", "--t-on", "nan"], ["--t-on", "finite"]),
+    # name lists that name nothing
+    ("sensitivity-parameters-comma", ["sensitivity", "--parameters", ","], ["--parameters", "names nothing"]),
+    ("velocities-activation-commas", ["velocities", "--activation", ",,"], ["--activation", "names nothing"]),
+    ("velocities-l-mtc-commas", ["velocities", "--l-mtc", ",,"], ["--l-mtc", "names nothing"]),
+    ("design-nuisance-comma", ["design", "--nuisance", ","], ["--nuisance", "names nothing"]),
+    ("compare-series-commas", ["compare", PIGLET, "--series", ","], ["--series", "names nothing"]),
     # datasets
     ("plot-output-dir", ["datasets", "plot", PIGLET, "--output", str(ROOT)], ["--output", "is a directory"]),
     ("plot-output-bad-suffix", ["datasets", "plot", PIGLET, "-o", "x.jpg"], ["--output", "unsupported format"]),

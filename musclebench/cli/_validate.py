@@ -201,6 +201,18 @@ def same_place(a: Optional[str], b: Optional[str]) -> bool:
         return False
 
 
+def names_given(args: Any, *options: str) -> None:
+    """A name-list option that was given must name something (``--activation ,`` does not)."""
+    for opt in options:
+        value = getattr(args, opt.lstrip("-").replace("-", "_"), None)
+        if value is None:
+            continue
+        items = value if isinstance(value, list) else [value]
+        if not any(x.strip() for v in items for x in str(v).split(",")):
+            raise UsageError(f"{opt} {','.join(map(str, items))!r}: names nothing (expected a "
+                             "comma-separated list)")
+
+
 # -- per command ----------------------------------------------------------------------------
 def _protocol(args: Any) -> None:
     for name in ("t_on", "t_off", "t_end"):
@@ -216,6 +228,8 @@ def _model(args: Any) -> None:
     if t_end is not None and dt is not None:
         samples(t_end, dt, "--t-end", count=8)
     _protocol(args)
+    names_given(args, "--activation", "--eccentric", "--series", "--l-mtc", "--parameters",
+                "--nuisance")
     try:
         lengths = parse_lengths(getattr(args, "l_mtc", None))
     except MusclebenchError as exc:
@@ -230,6 +244,7 @@ def _model(args: Any) -> None:
 
 
 def _compare(args: Any) -> None:
+    names_given(args, "--activation", "--eccentric", "--series", "--fit")
     integer("--starts", args.starts, 1, MAX_STARTS,
             "every start is a full least-squares fit of every combination")
     integer("--max-nfev", args.max_nfev, 1, MAX_NFEV)

@@ -243,3 +243,52 @@ def test_dataset_name_cannot_escape_in_plot(tmp_path, capsys, monkeypatch):
     files = [p.name for p in work.iterdir()]
     assert files == ["__escape__x.png"], files
     assert "wrote __escape__x.png" in out
+
+
+# -- hostile importer sources ------------------------------------------------------------------
+HERZOG = ROOT.parent / "shared" / "research-data" / "herzog-leonard2002-cat-soleus"
+G100 = "33_isometric_piglet_guenther100.dat"
+
+
+@pytest.fixture
+def gsrc(tmp_path):
+    if not SHARED.is_dir():
+        pytest.skip("measured piglet curves not available")
+    import shutil
+
+    return Path(shutil.copytree(SHARED, tmp_path / "src"))
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"\xff\xfe garbage", ["not UTF-8 text"]),
+    (b"", ["file is empty"]),
+    (b"time\tforce\n0.1\tabc\n", ["line 2", "expected two numbers"]),
+], ids=["not-utf8", "empty", "non-numeric"])
+def test_importer_hostile_source_file(gsrc, tmp_path, content, words, capsys):
+    (gsrc / G100).write_bytes(content)
+    code = main(["datasets", "import-digitized", str(gsrc), str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and G100 in err
+    for w in words:
+        assert w in err, err
+    assert not (tmp_path / "out" / "trials.csv").exists()
+
+
+def test_importer_source_is_a_fifo(gsrc, tmp_path, capsys):
+    (gsrc / G100).unlink()
+    os.mkfifo(gsrc / G100)
+    code = main(["datasets", "import-digitized", str(gsrc), str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and G100 in err and "Traceback" not in err
+
+
+@pytest.mark.skipif(not HERZOG.is_dir(), reason="Herzog & Leonard data not available")
+def test_herzog_truncated_source(tmp_path, capsys):
+    import shutil
+
+    src = Path(shutil.copytree(HERZOG, tmp_path / "src"))
+    f = src / "dataHerzogLeonard2002Figure5.dat"
+    f.write_bytes(f.read_bytes()[:2000])
+    code = main(["datasets", "import-herzog", str(src), str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and "fields, header has" in err

@@ -63,8 +63,26 @@ def _guenther_dir(src: PathLike) -> Path:
     return p
 
 
+def _read_source(path: Path) -> bytes:
+    """A source file's bytes: regular files only, size-limited (DatasetError otherwise)."""
+    from .dataset import read_input
+
+    try:
+        raw = read_input(path, path.name)
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DatasetError([f"{path.name}: not UTF-8 text ({exc})"], path.parent) from None
+    except ValueError as exc:
+        raise DatasetError([str(exc)], path.parent) from None
+    except OSError as exc:
+        raise DatasetError([f"{path.name}: cannot read: {exc}"], path.parent) from None
+    if not raw.strip():
+        raise DatasetError([f"{path.name}: file is empty"], path.parent)
+    return raw
+
+
 def _read_guenther_file(path: Path) -> tuple[np.ndarray, np.ndarray, bytes]:
-    raw = path.read_bytes()
+    raw = _read_source(path)
     lines = raw.decode("utf-8").splitlines()
     problems = []
     if not lines or lines[0].split() != ["time", "force"]:
@@ -232,7 +250,7 @@ HERZOG_MAX_LENGTH_SPREAD = 0.5
 
 
 def _read_herzog(path: Path) -> tuple[list[str], np.ndarray, bytes]:
-    raw = path.read_bytes()
+    raw = _read_source(path)
     rows = list(csv.reader(io.StringIO(raw.decode("utf-8"))))
     header = [h.strip() for h in rows[0]]
     problems = []

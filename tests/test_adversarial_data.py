@@ -271,7 +271,7 @@ def test_importer_hostile_source_file(gsrc, tmp_path, content, words, capsys):
     assert code == 2 and "Traceback" not in err and G100 in err
     for w in words:
         assert w in err, err
-    assert not (tmp_path / "out" / "trials.csv").exists()
+    assert not (tmp_path / "out").exists()  # nothing created, not even the directory
 
 
 def test_importer_source_is_a_fifo(gsrc, tmp_path, capsys):

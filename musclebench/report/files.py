@@ -225,12 +225,14 @@ class OutputLock:
         self.dir = Path(directory)
         self.path = self.dir / LOCK_NAME
         self.held = False
+        self.created = False
 
     def _info(self) -> str:
         return json.dumps({"pid": os.getpid(), "host": socket.gethostname()})
 
     def acquire(self) -> "OutputLock":
         try:
+            self.created = not self.dir.exists()
             self.dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError(_describe(exc, self.dir)) from None
@@ -289,6 +291,11 @@ class OutputLock:
             if owner is None or owner.get("pid") == os.getpid():
                 try:
                     os.unlink(self.path)
+                except OSError:
+                    pass
+            if self.created:  # a run that wrote nothing leaves no empty directory behind
+                try:
+                    self.dir.rmdir()
                 except OSError:
                     pass
 

@@ -337,3 +337,14 @@ def test_changed_plugin_source_invalidates_saved_fits(small, tmp_path, monkeypat
     comparison._CODE_IDS.clear()  # a new process would read the file afresh
     comparison.compare(ds, resume=True, **kw)
     assert calls == ["hatze/copyecc/haeufle2014"]  # changed code: refitted
+
+
+def test_rerun_leaves_no_stale_figures(small, tmp_path, capsys):
+    out_dir = tmp_path / "out"
+    two = ["--activation", "hatze,zajac", "--eccentric", "haeufle2014", "--series",
+           "haeufle2014", "--starts", "1", "--max-nfev", "3", "--switching", "fixed"]
+    assert run(["compare", str(small), *two, "--output", str(out_dir)], capsys)[0] == 0
+    assert len(list((out_dir / "figures").glob("*.png"))) == 3
+    assert run(["compare", str(small), *ONE, "--output", str(out_dir)], capsys)[0] == 0
+    figs = sorted(f.name for f in (out_dir / "figures").glob("*.png"))
+    assert figs == ["hatze__haeufle2014__haeufle2014.png", "ranking.png"]

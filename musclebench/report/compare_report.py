@@ -52,8 +52,16 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
         path = figs / f"{_fname(res.combination)}.png"
         save(fit_figure(dataset, curves, f"{res.combination}  (RMSE {res.rmse:.4g} N)"), path)
         fig_names[res.combination] = path.name
+    keep = set(fig_names.values())
     if any(r["status"] == "ok" for r in ranking.rows):
         save(ranking_figure(ranking.rows), figs / "ranking.png")
+        keep.add("ranking.png")
+    for stale in figs.glob("*.png"):  # figures of an earlier run that this report does not show
+        if stale.name not in keep:
+            try:
+                stale.unlink()
+            except OSError:
+                pass
     report = out / "report.md"
     atomic_write(report, render_markdown(ranking, dataset, fig_names))
     return report

@@ -155,3 +155,16 @@ def test_small_set_values_are_accepted(capsys):
     assert main(["simulate", "--l-mtc", "0.06", "--dt", "0.01", "--set", "activation.c=1e-4",
                  "--set", "activation.m=12"]) == 0
     assert capsys.readouterr().out.startswith("time,F_MTC")
+
+
+def test_enormous_compare_warns_with_an_estimate_before_fitting(capsys, monkeypatch):
+    import musclebench.comparison as comparison
+
+    def no_fit(*a, **k):
+        raise KeyboardInterrupt  # stop where the fitting would begin
+
+    monkeypatch.setattr(comparison, "compare", no_fit)
+    code = main(["compare", PIGLET, "--starts", "1000", "--max-nfev", "5000", "--jobs", "2"])
+    err = capsys.readouterr().err
+    assert code == 130
+    assert "warning: up to 480,000,000 ICE simulations" in err and " h on 2 worker(s)" in err

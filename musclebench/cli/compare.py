@@ -106,6 +106,7 @@ def run(args) -> int:
     combos = list(combinations(registry, _names(args.activation), _names(args.eccentric),
                                _names(args.series)))
     jobs = args.jobs if args.jobs is not None else default_jobs()
+    _warn_size(len(combos), args.starts, args.max_nfev, len(dataset.trials), jobs)
     ranking = compare(
         dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
@@ -139,6 +140,21 @@ def run(args) -> int:
             emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")
     _warn_unconverged(ranking)
     return 0
+
+
+#: Above this many ICE simulations (upper bound of a run) compare warns before it starts.
+LARGE_RUN_SIMULATIONS = 5_000_000
+
+
+def _warn_size(n_combos: int, starts: int, max_nfev: int, n_trials: int, jobs: int) -> None:
+    """Warn (with an estimate) before a run that may take hours; the options stay valid."""
+    sims = n_combos * starts * max_nfev * max(n_trials, 1)
+    if sims > LARGE_RUN_SIMULATIONS:
+        hours = sims * 3e-4 / max(jobs, 1) / 3600  # ~0.3 ms per compiled ICE, before Jacobians
+        print(f"musclebench: warning: up to {sims:,} ICE simulations ({n_combos} combinations x "
+              f"--starts {starts} x --max-nfev {max_nfev} x {n_trials} trials), at least about "
+              f"{hours:.1f} h on {jobs} worker(s); lower --starts or --max-nfev for a quicker "
+              "run", file=sys.stderr)
 
 
 def _warn_unconverged(ranking) -> None:

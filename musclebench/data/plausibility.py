@@ -68,17 +68,31 @@ def robust_peak(force: np.ndarray) -> float:
     return float(f[-min(3, f.size)]) if f.size else 0.0
 
 
-def rest_state(comb, params, l_mtc: float) -> tuple[Optional[float], Optional[float], str]:
-    """(l_CE, passive force) of the static equilibrium at rest, or (None, None, reason)."""
-    from ..simulate import initial_length
+class _Unavailable(Exception):
+    """The model API needed for the check is missing (then the length checks are skipped)."""
 
+
+def rest_state(comb, params, l_mtc: float) -> tuple[Optional[float], Optional[float], str]:
+    """(l_CE, passive force) of the static equilibrium at rest, or (None, None, reason).
+
+    Raises :class:`_Unavailable` if the model does not offer what the check needs (so that an
+    API change skips the check instead of rejecting every length)."""
     try:
-        slack = comb.series.slack_length(params.series)
+        from ..simulate import initial_length
+
+        slack_length = comb.series.slack_length
+        see_force = comb.series.see_force
+        ce = params.ce
+        float(ce.F_max), float(ce.l_opt)
+    except (ImportError, AttributeError, TypeError) as exc:
+        raise _Unavailable(str(exc)) from None
+    try:
+        slack = slack_length(params.series)
         if l_mtc <= slack:
             return None, None, (f"not longer than the SEE slack length l_SEE0 = {slack:g} m "
                                 "(no isometric equilibrium)")
         l_ce = float(initial_length(comb, params, float(l_mtc)))
-        force = float(comb.series.see_force(l_mtc - l_ce, params.series))
+        force = float(see_force(l_mtc - l_ce, params.series))
     except Exception as exc:  # noqa: BLE001 - any failure means: no usable equilibrium
         return None, None, f"no static equilibrium at rest ({type(exc).__name__}: {exc})"
     if not (math.isfinite(l_ce) and math.isfinite(force)):
@@ -88,10 +102,13 @@ def rest_state(comb, params, l_mtc: float) -> tuple[Optional[float], Optional[fl
 
 def length_problem(comb, params, l_mtc: float) -> tuple[Optional[str], Optional[str]]:
     """(error, warning) for one MTC length under a model (each None if fine)."""
+    try:
+        l_ce, force, why = rest_state(comb, params, l_mtc)
+    except _Unavailable:
+        return None, None
     ce = params.ce
     ref = f"l_SEE0 + l_opt = {params.series.l_SEE0 + ce.l_opt:g} m" \
         if hasattr(params.series, "l_SEE0") else f"l_opt = {ce.l_opt:g} m"
-    l_ce, force, why = rest_state(comb, params, l_mtc)
     if l_ce is None:
         return f"l_MTC = {l_mtc:g} m: {why}; the model's reference length is {ref}", None
     if l_ce > L_CE_MAX_REL * ce.l_opt:

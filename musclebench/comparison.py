@@ -27,6 +27,7 @@ from .fit.optimise import DEFAULT_STARTS, FitResult, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, dumps, provenance, write_json
+from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
 
 OBJECTIVE = (
     "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
@@ -71,24 +72,9 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
     except MusclebenchError as exc:
         reason = str(exc)
     except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
-        reason = f"{type(exc).__name__} raised in sub-model code: {exc}{_origin(combination)}"
+        reason = f"{type(exc).__name__} raised in sub-model code: {exc}{origin(combination)}"
     return FitResult(combination.name, combination.key, "failed", message=reason,
                      n_points=dataset.n_points)
-
-
-def _origin(comb: Combination) -> str:
-    """`` (sub-models from: eccentric 'x' of dist 1.0, ...)`` for the non-built-in roles."""
-    try:
-        parts = []
-        for role in ("activation", "eccentric", "series"):
-            sub = comb.submodel(role)
-            _, dist, version, _ = _class_identity(type(sub))
-            if dist != "musclebench":
-                parts.append(f"{role} {sub.name!r} from {dist or type(sub).__module__}"
-                             + (f" {version}" if version else ""))
-        return f" (third-party sub-models: {', '.join(parts)})" if parts else ""
-    except Exception:  # noqa: BLE001 - a best-effort hint
-        return ""
 
 
 def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings,
@@ -100,57 +86,6 @@ def _fingerprint(dataset_hash: str, name: str, settings: CompareSettings,
         parts.append(code_identity(comb))
     blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
-
-
-_CODE_IDS: dict[type, list[Any]] = {}
-
-
-def _class_identity(cls: type) -> list[Any]:
-    """[module.qualname, distribution, version, sha256 of the defining module's source]."""
-    if cls in _CODE_IDS:
-        return _CODE_IDS[cls]
-    import importlib.metadata as md
-    import inspect
-    import sys
-
-    module = sys.modules.get(cls.__module__)
-    digest = None
-    try:
-        src = inspect.getsourcefile(cls) or (module.__file__ if module else None)
-        if src:
-            digest = hashlib.sha256(Path(src).read_bytes()).hexdigest()
-    except (OSError, TypeError):
-        pass
-    if digest is None:
-        try:
-            digest = hashlib.sha256(inspect.getsource(cls).encode()).hexdigest()
-        except (OSError, TypeError):
-            digest = None
-    dist = version = None
-    try:
-        top = cls.__module__.split(".")[0]
-        names = md.packages_distributions().get(top) or []
-        if names:
-            dist = names[0]
-            version = md.version(dist)
-    except Exception:  # noqa: BLE001 - metadata is best effort
-        pass
-    ident = [f"{cls.__module__}.{cls.__qualname__}", dist, version, digest]
-    _CODE_IDS[cls] = ident
-    return ident
-
-
-def code_identity(comb: Combination) -> dict[str, list[Any]]:
-    """Per role: the sub-model's class, distribution, version and source hash, so that a
-    changed plugin law invalidates fits saved with the old one."""
-    out: dict[str, list[Any]] = {}
-    for role in ("activation", "eccentric", "series"):
-        sub = comb.submodel(role)
-        out[role] = _class_identity(type(sub))
-        params = getattr(sub, "Parameters", None)
-        if isinstance(params, type):
-            out[role + ".parameters"] = _class_identity(params)
-    return out
 
 
 def _safe(name: str) -> str:
@@ -335,7 +270,7 @@ def compare(
         raise FitError("no combination to fit")
     if fit:
         known = set().union(*(c.specs() for c in combos))
-        known |= _switch_names(dataset, switching)
+        known |= switch_names(dataset, switching)
         unknown = [n for n in fit if n not in known]
         if unknown:
             raise FitError(f"--fit: no combination has parameter(s) {', '.join(unknown)}")
@@ -349,7 +284,7 @@ def compare(
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
     if output is not None:
-        _check_foreign(Path(output), dataset, dataset_hash, resume)
+        check_foreign(Path(output), dataset, dataset_hash, resume)
     results: dict[str, FitResult] = {}
     pending: list[Combination] = []
     for comb in combos:
@@ -420,7 +355,7 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
     path = fits_dir / f"{_safe(comb.name)}.json"
     try:
         blob = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     if not isinstance(blob, dict) or \
             blob.get("fingerprint") != _fingerprint(dataset_hash, comb.name, settings, comb):
@@ -429,88 +364,4 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
         res = FitResult.from_dict(blob["result"])
     except Exception:  # noqa: BLE001 - any corrupt content: refit
         return None
-    return res if _well_formed(res, comb) else None
-
-
-def _is_num(x: Any, allow_nan: bool = True) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and (
-        allow_nan or math.isfinite(x))
-
-
-def _well_formed(res: FitResult, comb: Combination) -> bool:
-    """Whether a fit read back from a file has the right field types (else it is refitted)."""
-    try:
-        ok = (res.combination == comb.name and tuple(res.key) == tuple(comb.key)
-              and res.status in ("ok", "failed") and isinstance(res.message, str)
-              and isinstance(res.values, dict) and isinstance(res.free, list)
-              and isinstance(res.stderr, dict)
-              and all(isinstance(k, str) and _is_num(v) for k, v in res.values.items())
-              and all(isinstance(n, str) and n in res.values for n in res.free)
-              and all(v is None or _is_num(v) for v in res.stderr.values())
-              and all(isinstance(c, tuple) and len(c) == 3 and _is_num(c[2])
-                      for c in res.correlated)
-              and _is_num(res.sse) and all(_is_num(x) for x in res.start_sse)
-              and all(isinstance(getattr(res, f), int) and not isinstance(getattr(res, f), bool)
-                      and getattr(res, f) >= 0
-                      for f in ("n_points", "k", "n_starts", "n_best", "nfev"))
-              and _is_num(res.seconds))
-        if ok and res.status == "ok":
-            ok = math.isfinite(res.sse) and res.sse >= 0 and res.n_points > 0
-        return bool(ok)
-    except Exception:  # noqa: BLE001
-        return False
-
-
-def _switch_names(dataset, switching: str) -> set[str]:
-    """Qualified names of the switching-time parameters ``--fit`` may name."""
-    if switching == "shared":
-        return {"switch.t_on", "switch.t_off"}
-    if switching == "per-trial":
-        return {f"switch.{t.id}.{k}" for t in dataset.trials for k in ("t_on", "t_off")}
-    return set()
-
-
-#: What ``compare --output DIR`` writes; only these are cleared for another dataset.
-OUTPUT_FILES = ("ranking.csv", "ranking.json", "parameters.csv", "report.md")
-
-
-def _check_foreign(out: Path, dataset, dataset_hash: str, resume: bool) -> None:
-    """Results of another dataset in ``out``: refuse to resume there, else clear them."""
-    import sys
-
-    owner = None
-    for probe in [out / "ranking.json"] + sorted((out / "fits").glob("*.json"))[:1]:
-        try:
-            blob = json.loads(probe.read_text())
-        except (OSError, ValueError, RecursionError):
-            continue
-        if isinstance(blob, dict) and isinstance(blob.get("dataset"), dict):
-            owner = blob["dataset"]
-            break
-        if isinstance(blob, dict) and isinstance(blob.get("dataset_sha256"), str):
-            owner = {"sha256": blob["dataset_sha256"], "name": blob.get("dataset_name")}
-            break
-    if owner is None or owner.get("sha256") == dataset_hash:
-        return
-    from .report.files import printable
-
-    other = printable(owner.get("name") or "?")
-    if resume:
-        raise FitError(
-            f"--output {out}: holds results of another dataset ({other}, sha256 "
-            f"{str(owner.get('sha256'))[:12]}), not of {printable(dataset.name)} "
-            f"({dataset_hash[:12]}); --resume would mix them. Use another directory, or run "
-            "without --resume to replace them")
-    removed = 0
-    for name in OUTPUT_FILES:
-        try:
-            (out / name).unlink()
-            removed += 1
-        except FileNotFoundError:
-            pass
-    for sub, pattern in (("fits", "*.json"), ("figures", "*.png")):
-        for f in (out / sub).glob(pattern):
-            f.unlink()
-            removed += 1
-    print(f"musclebench: warning: --output {out}: removed {removed} result files of another "
-          f"dataset ({other}, sha256 {str(owner.get('sha256'))[:12]})", file=sys.stderr)
+    return res if well_formed(res, comb) else None

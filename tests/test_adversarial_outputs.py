@@ -259,6 +259,7 @@ def _corruptions():
         "missing-field": lambda b: (b["result"].pop("values"), b)[1],
         "stderr-string": field("stderr", {"ce.A_rel0": "big"}),
         "sse-negative-ok": field("sse", -1.0),
+        "nested-too-deeply": lambda b: {"fingerprint": b["fingerprint"], "x": "DEEP"},
     }
 
 
@@ -271,7 +272,7 @@ def test_corrupt_fit_file_is_refitted(kind, small, tmp_path, monkeypatch):
     first = comparison.compare(ds, **kw)
     path = out / "fits" / "hatze__haeufle2014__haeufle2014.json"
     blob = _corruptions()[kind](json.loads(path.read_text()))
-    path.write_text(json.dumps(blob))
+    path.write_text(json.dumps(blob).replace('"DEEP"', "[" * 100000 + "]" * 100000))
     calls = []
     real = comparison.fit_combination
     monkeypatch.setattr(comparison, "fit_combination",
@@ -334,7 +335,9 @@ def test_changed_plugin_source_invalidates_saved_fits(small, tmp_path, monkeypat
     assert calls == []  # unchanged code: reused
     with open(tmp_path / "copyecc_mod.py", "a") as fh:
         fh.write("\n# the law changed here\n")
-    comparison._CODE_IDS.clear()  # a new process would read the file afresh
+    import musclebench._compare_checks as checks
+
+    checks._CODE_IDS.clear()  # a new process would read the file afresh
     comparison.compare(ds, resume=True, **kw)
     assert calls == ["hatze/copyecc/haeufle2014"]  # changed code: refitted
 

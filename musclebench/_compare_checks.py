@@ -1,0 +1,172 @@
+"""Checks around the comparison engine (kept apart from :mod:`musclebench.comparison`).
+
+- :func:`code_identity`: the code of a combination's sub-models (class, distribution, version,
+  source hash), part of the fingerprint of a saved fit;
+- :func:`origin`: which third-party plugins a failing combination uses;
+- :func:`well_formed`: whether a fit read back from ``fits/`` has the right field types;
+- :func:`switch_names`: the switching-time parameters ``--fit`` may name;
+- :func:`check_foreign`: refuse or clear another dataset's results in an output directory.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import FitError
+
+if TYPE_CHECKING:
+    from .fit.optimise import FitResult
+    from .model.combination import Combination
+
+
+def origin(comb: Combination) -> str:
+    """`` (sub-models from: eccentric 'x' of dist 1.0, ...)`` for the non-built-in roles."""
+    try:
+        parts = []
+        for role in ("activation", "eccentric", "series"):
+            sub = comb.submodel(role)
+            _, dist, version, _ = class_identity(type(sub))
+            if dist != "musclebench":
+                parts.append(f"{role} {sub.name!r} from {dist or type(sub).__module__}"
+                             + (f" {version}" if version else ""))
+        return f" (third-party sub-models: {', '.join(parts)})" if parts else ""
+    except Exception:  # noqa: BLE001 - a best-effort hint
+        return ""
+
+
+_CODE_IDS: dict[type, list[Any]] = {}
+
+
+def class_identity(cls: type) -> list[Any]:
+    """[module.qualname, distribution, version, sha256 of the defining module's source]."""
+    if cls in _CODE_IDS:
+        return _CODE_IDS[cls]
+    import importlib.metadata as md
+    import inspect
+    import sys
+
+    module = sys.modules.get(cls.__module__)
+    digest = None
+    try:
+        src = inspect.getsourcefile(cls) or (module.__file__ if module else None)
+        if src:
+            digest = hashlib.sha256(Path(src).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        pass
+    if digest is None:
+        try:
+            digest = hashlib.sha256(inspect.getsource(cls).encode()).hexdigest()
+        except (OSError, TypeError):
+            digest = None
+    dist = version = None
+    try:
+        top = cls.__module__.split(".")[0]
+        names = md.packages_distributions().get(top) or []
+        if names:
+            dist = names[0]
+            version = md.version(dist)
+    except Exception:  # noqa: BLE001 - metadata is best effort
+        pass
+    ident = [f"{cls.__module__}.{cls.__qualname__}", dist, version, digest]
+    _CODE_IDS[cls] = ident
+    return ident
+
+
+def code_identity(comb: Combination) -> dict[str, list[Any]]:
+    """Per role: the sub-model's class, distribution, version and source hash, so that a
+    changed plugin law invalidates fits saved with the old one."""
+    out: dict[str, list[Any]] = {}
+    for role in ("activation", "eccentric", "series"):
+        sub = comb.submodel(role)
+        out[role] = class_identity(type(sub))
+        params = getattr(sub, "Parameters", None)
+        if isinstance(params, type):
+            out[role + ".parameters"] = class_identity(params)
+    return out
+
+
+def _is_num(x: Any, allow_nan: bool = True) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and (
+        allow_nan or math.isfinite(x))
+
+
+def well_formed(res: FitResult, comb: Combination) -> bool:
+    """Whether a fit read back from a file has the right field types (else it is refitted)."""
+    try:
+        ok = (res.combination == comb.name and tuple(res.key) == tuple(comb.key)
+              and res.status in ("ok", "failed") and isinstance(res.message, str)
+              and isinstance(res.values, dict) and isinstance(res.free, list)
+              and isinstance(res.stderr, dict)
+              and all(isinstance(k, str) and _is_num(v) for k, v in res.values.items())
+              and all(isinstance(n, str) and n in res.values for n in res.free)
+              and all(v is None or _is_num(v) for v in res.stderr.values())
+              and all(isinstance(c, tuple) and len(c) == 3 and _is_num(c[2])
+                      for c in res.correlated)
+              and _is_num(res.sse) and all(_is_num(x) for x in res.start_sse)
+              and all(isinstance(getattr(res, f), int) and not isinstance(getattr(res, f), bool)
+                      and getattr(res, f) >= 0
+                      for f in ("n_points", "k", "n_starts", "n_best", "nfev"))
+              and _is_num(res.seconds))
+        if ok and res.status == "ok":
+            ok = math.isfinite(res.sse) and res.sse >= 0 and res.n_points > 0
+        return bool(ok)
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def switch_names(dataset, switching: str) -> set[str]:
+    """Qualified names of the switching-time parameters ``--fit`` may name."""
+    if switching == "shared":
+        return {"switch.t_on", "switch.t_off"}
+    if switching == "per-trial":
+        return {f"switch.{t.id}.{k}" for t in dataset.trials for k in ("t_on", "t_off")}
+    return set()
+
+
+#: What ``compare --output DIR`` writes; only these are cleared for another dataset.
+OUTPUT_FILES = ("ranking.csv", "ranking.json", "parameters.csv", "report.md")
+
+
+def check_foreign(out: Path, dataset, dataset_hash: str, resume: bool) -> None:
+    """Results of another dataset in ``out``: refuse to resume there, else clear them."""
+    import sys
+
+    owner = None
+    for probe in [out / "ranking.json"] + sorted((out / "fits").glob("*.json"))[:1]:
+        try:
+            blob = json.loads(probe.read_text())
+        except (OSError, ValueError, RecursionError):
+            continue
+        if isinstance(blob, dict) and isinstance(blob.get("dataset"), dict):
+            owner = blob["dataset"]
+            break
+        if isinstance(blob, dict) and isinstance(blob.get("dataset_sha256"), str):
+            owner = {"sha256": blob["dataset_sha256"], "name": blob.get("dataset_name")}
+            break
+    if owner is None or owner.get("sha256") == dataset_hash:
+        return
+    from .report.files import printable
+
+    other = printable(owner.get("name") or "?")
+    if resume:
+        raise FitError(
+            f"--output {out}: holds results of another dataset ({other}, sha256 "
+            f"{str(owner.get('sha256'))[:12]}), not of {printable(dataset.name)} "
+            f"({dataset_hash[:12]}); --resume would mix them. Use another directory, or run "
+            "without --resume to replace them")
+    removed = 0
+    for name in OUTPUT_FILES:
+        try:
+            (out / name).unlink()
+            removed += 1
+        except FileNotFoundError:
+            pass
+    for sub, pattern in (("fits", "*.json"), ("figures", "*.png")):
+        for f in (out / sub).glob(pattern):
+            f.unlink()
+            removed += 1
+    print(f"musclebench: warning: --output {out}: removed {removed} result files of another "
+          f"dataset ({other}, sha256 {str(owner.get('sha256'))[:12]})", file=sys.stderr)

@@ -27,6 +27,7 @@ from .fit.optimise import DEFAULT_STARTS, FitResult, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, dumps, provenance, write_json
+from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
 
 OBJECTIVE = (
     "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
@@ -71,18 +72,20 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
     except MusclebenchError as exc:
         reason = str(exc)
     except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
-        reason = f"{type(exc).__name__} raised in sub-model code: {exc}"
+        reason = f"{type(exc).__name__} raised in sub-model code: {exc}{origin(combination)}"
     return FitResult(combination.name, combination.key, "failed", message=reason,
                      n_points=dataset.n_points)
 
 
 def _fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
-    """What a stored fit depends on: versions, data, settings and the combination's laws (their
-    source and the plugins' versions, via the kernel digest), so an edited law refits."""
+    """What a saved fit must match to be reused: version, data, combination, settings, the code
+    of the combination's sub-models (distribution, version and source of each) and its kernel
+    digest (the laws' sources, their helpers and constants), so an edited law refits."""
     from .kernel.compose import kernel_digest
 
-    blob = json.dumps([__version__, dataset_hash, comb.name, kernel_digest(comb),
-                       settings.to_dict()], sort_keys=True)
+    parts: list[Any] = [__version__, dataset_hash, comb.name, settings.to_dict(),
+                        code_identity(comb), kernel_digest(comb)]
+    blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -213,6 +216,9 @@ def compare(
     registry=None,
     combos: Optional[Sequence[Combination]] = None,
     progress: Optional[Callable[[int, int, FitResult], None]] = None,
+    fit_timeout: Optional[float] = None,
+    scheduler_timeout: float = 10.0,
+    isolate: bool = False,
 ) -> Ranking:
     """Fit every combination (or the chosen subset) to ``dataset`` and rank them.
 
@@ -235,6 +241,14 @@ def compare(
         ``resume=True`` reuses; the ranking files are written by :func:`musclebench.report`.
     progress
         Called as ``progress(done, total, result)`` after each fit.
+    fit_timeout
+        Wall-clock limit [s] per combination; a fit still running then is stopped and becomes
+        a ``failed`` row with the reason (``None``: no limit). Implies worker processes.
+    scheduler_timeout
+        Seconds to wait for the Dask scheduler.
+    isolate
+        Run fits in worker processes even with ``jobs=1`` (a crashing plugin then fails only
+        its own combination).
 
     Returns
     -------
@@ -257,7 +271,8 @@ def compare(
         raise FitError("no combination to fit")
     if fit:
         known = set().union(*(c.specs() for c in combos))
-        unknown = [n for n in fit if n not in known and not n.startswith("switch.")]
+        known |= switch_names(dataset, switching)
+        unknown = [n for n in fit if n not in known]
         if unknown:
             raise FitError(f"--fit: no combination has parameter(s) {', '.join(unknown)}")
     if fix:
@@ -269,6 +284,8 @@ def compare(
             c.parameters(None, {k: v for k, v in fix.items() if k in c.specs()})
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
+    if output is not None:
+        check_foreign(Path(output), dataset, dataset_hash, resume)
     results: dict[str, FitResult] = {}
     pending: list[Combination] = []
     for comb in combos:
@@ -283,12 +300,20 @@ def compare(
             progress(len(results), total, r)
 
     by_name = {c.name: c for c in combos}
+    transient: set[str] = set()  # worker died / time limit: not saved, so --resume retries
+
+    def lost(i: int, reason: str) -> FitResult:
+        comb = pending[i]
+        transient.add(comb.name)
+        return FitResult(comb.name, comb.key, "failed", message=f"{comb.name}: {reason}",
+                         n_points=dataset.n_points)
 
     def done(i: int, res: FitResult) -> None:
         results[res.combination] = res
-        if fits_dir is not None:
+        if fits_dir is not None and res.combination not in transient:
             write_json(fits_dir / f"{_safe(res.combination)}.json", {
                 "fingerprint": _fingerprint(dataset_hash, by_name[res.combination], settings),
+                "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
                 "result": res.to_dict(),
             })
         if progress:
@@ -297,7 +322,8 @@ def compare(
     # Longest first balances the workers; results do not depend on the order.
     pending.sort(key=lambda c: -_cost_estimate(dataset, c))
     tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
-    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done)
+    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+              timeout=fit_timeout or None, isolate=isolate, scheduler_timeout=scheduler_timeout)
     ordered = {c.name: results[c.name] for c in combos}
     return Ranking(dataset.name, dataset_hash, settings, ordered)
 
@@ -317,11 +343,13 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
     path = fits_dir / f"{_safe(comb.name)}.json"
     try:
         blob = json.loads(path.read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
-    if blob.get("fingerprint") != _fingerprint(dataset_hash, comb, settings):
+    if not isinstance(blob, dict) or \
+            blob.get("fingerprint") != _fingerprint(dataset_hash, comb, settings):
         return None
     try:
-        return FitResult.from_dict(blob["result"])
-    except (KeyError, TypeError):
+        res = FitResult.from_dict(blob["result"])
+    except Exception:  # noqa: BLE001 - any corrupt content: refit
         return None
+    return res if well_formed(res, comb) else None

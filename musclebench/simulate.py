@@ -271,6 +271,22 @@ def _bad_law(comb, kernel, role, law, what, value, where) -> str:
 
 
 def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> float:
-    """ℓ_CE of the static equilibrium at rest (docs/model.md §6)."""
-    res = simulate_ice(comb, params, l_mtc, Protocol(0.0, 0.0, 0.0), times=[0.0])
-    return float(res.l_CE[0])
+    """ℓ_CE of the static equilibrium at rest (docs/model.md §6), by the kernel's own static
+    equilibrium run uncompiled (quick: no compilation needed).
+
+    Raises
+    ------
+    SimulationError
+        If there is none, or a law returns an invalid value there.
+    """
+    kernel = kernel_for(comb, compiled=False)
+    p = np.array(params.vector)
+    y = np.empty(1 + kernel.n_state)
+    res = np.zeros(2)
+    status = int(kernel.functions[2](float(l_mtc), p, y, res))
+    if status != st.OK:
+        info = np.zeros(st.INFO_SIZE)
+        info[st.INFO_VALUE] = res[1]
+        info[st.INFO_Q] = math.nan
+        raise status_error(comb, kernel, status, info, float(l_mtc), MAX_STEPS)
+    return float(y[0])

@@ -71,6 +71,8 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
                            max_nfev=settings.max_nfev)
     except MusclebenchError as exc:
         reason = str(exc)
+        if "law code raised" in reason:  # name where the code came from
+            reason += origin(combination)
     except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
         reason = f"{type(exc).__name__} raised in sub-model code: {exc}{origin(combination)}"
     return FitResult(combination.name, combination.key, "failed", message=reason,

@@ -243,6 +243,10 @@ class BaselineModel:
             try:
                 v = self.velocity(l, self.q_of(x, l), l_mtc)[0]
             except BaselineIllPosed as exc:
+                if method in ("Radau", "BDF"):
+                    # a Newton iterate beyond the asymptote: NaN makes the implicit solver
+                    # shrink its step (an accepted state without equilibrium fails below)
+                    return [math.nan, math.nan]
                 exc.t = t
                 raise
             return [v, self.dx(x, sigma)]

@@ -67,11 +67,14 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
             fix={k: v for k, v in settings.fix if k in combination.specs()},
             switching=settings.switching, window=settings.window, weighting=settings.weighting,
         )
-        return fit_problem(problem, starts=settings.starts, seed=settings.seed,
-                           max_nfev=settings.max_nfev)
+        res = fit_problem(problem, starts=settings.starts, seed=settings.seed,
+                          max_nfev=settings.max_nfev)
+        if not res.ok and "law code raised" in res.message:  # name where the code came from
+            res.message += origin(combination)
+        return res
     except MusclebenchError as exc:
         reason = str(exc)
-        if "law code raised" in reason:  # name where the code came from
+        if "law code raised" in reason:
             reason += origin(combination)
     except Exception as exc:  # noqa: BLE001 - a plugin's own code raised
         reason = f"{type(exc).__name__} raised in sub-model code: {exc}{origin(combination)}"

@@ -72,7 +72,7 @@ def python_forces(comb, p, l, v, q, l_mtc):
     the core's concentric hyperbola, the eccentric plugin's force (or its hyperbola), the series
     plugin's SEE and its SDE (or its linear damping) — no kernel involved."""
     from musclebench.kernel.laws import laws_of
-    from musclebench.model.elements import f_isom, f_pee
+    from musclebench.model.elements import f_pee
 
     fce = ce_force(v, l, q, comb, p)
     ser = laws_of(comb.series)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import musclebench as mb
-from musclebench.errors import IllPosedStateError, ParameterError, ProtocolError, SimulationError
+from musclebench.errors import IllPosedStateError, ParameterError, ProtocolError
 from musclebench.kernel import kernel_for
 from musclebench.model.elements import f_isom, f_pee
 from musclebench.simulate import Protocol, simulate_ice

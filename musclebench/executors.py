@@ -162,8 +162,31 @@ def _run_isolated(tasks: Sequence[Task], jobs: int, timeout: Optional[float],
     pending = collections.deque(enumerate(tasks))
     running: dict[int, tuple[Any, Any, float]] = {}  # index -> (process, connection, deadline)
     parent = os.getpid()
+    # A stop signal only sets a flag here; the loop below, which wakes up every _POLL seconds,
+    # turns it into the usual exception (KeyboardInterrupt, or the CLI's SIGTERM handler).
+    # Raised from the handler itself, the exception could land inside a multiprocessing
+    # finalizer, where Python prints it and swallows it, and the run would go on.
+    caught: list[int] = []
+    previous: dict[int, Any] = {}
+
+    def remember(signum, frame):
+        caught.append(signum)
+
+    def stop() -> None:
+        signum = caught[0]
+        handler = previous.get(signum)
+        signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        if callable(handler) and handler is not signal.default_int_handler:
+            handler(signum, None)
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in _STOP_SIGNALS:
+            previous[sig] = signal.signal(sig, remember)
     try:
         while pending or running:
+            if caught:
+                stop()
             while pending and len(running) < jobs:
                 i, (func, args) = pending.popleft()
                 recv, send = ctx.Pipe(duplex=False)
@@ -184,6 +207,8 @@ def _run_isolated(tasks: Sequence[Task], jobs: int, timeout: Optional[float],
             handles = [c for _, c, _ in running.values()] + [p.sentinel for p, _, _ in
                                                              running.values()]
             wait(handles, timeout=max(0.0, min(_POLL, wake - now)))
+            if caught:
+                stop()
             for i in list(running):
                 proc, conn, deadline = running[i]
                 msg = None
@@ -218,6 +243,8 @@ def _run_isolated(tasks: Sequence[Task], jobs: int, timeout: Optional[float],
                     fail(i, f"stopped after the per-fit time limit of {timeout:g} s "
                             "(--fit-timeout); the sub-model code did not finish")
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         for proc, conn, _ in running.values():
             try:
                 proc.kill()

@@ -12,6 +12,25 @@ bodies run directly so that the exception, with its message, reaches the caller.
 import math
 
 
+def _state_forces(y, lmtc, ce, pa, pe, ps, guess, res):
+    """Activity, CE velocity and element forces at state y (the part ``rhs`` and ``outputs``
+    share). Writes (v_CE, offending value) to ``res``; returns (status, activation state, q,
+    v_CE, F_CE, F_PEE, F_SEE, F_SDE)."""
+    l = y[0]
+    x = get_state(y)
+    if not l > 0.0:
+        res[1] = l
+        return ILL_POSED, x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    q = act_activity(x, l, ce, pa)
+    if not (q > 0.0 and q < math.inf):
+        res[1] = q
+        return BAD_ACTIVITY, x, q, 0.0, 0.0, 0.0, 0.0, 0.0
+    v, fce, fpee, fsee, fsde, st, bad = ce_velocity(l, q, lmtc, ce, pe, ps, guess)
+    res[0] = v
+    res[1] = bad
+    return st, x, q, v, fce, fpee, fsee, fsde
+
+
 def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     """dy/dt at y. ILL_POSED for a state without force equilibrium (a trial stage there is
     rejected), BAD_* for a law's invalid value."""
@@ -19,22 +38,11 @@ def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     dy = carray(dy_ptr, N_STATE + 1)
     res = carray(res_ptr, 2)
     ce, pa, pe, ps = unpack(carray(p_ptr, N_PARAMETERS))
-    l = y[0]
-    if not l > 0.0:
-        res[1] = l
-        return ILL_POSED
-    x = get_state(y)
-    q = act_activity(x, l, ce, pa)
-    if not (q > 0.0 and q < math.inf):
-        res[1] = q
-        return BAD_ACTIVITY
-    v, fce, fpee, fsee, fsde, st, bad = ce_velocity(l, q, lmtc, ce, pe, ps, guess)
-    res[0] = v
-    res[1] = bad
+    st, x, q, v, fce, fpee, fsee, fsde = _state_forces(y, lmtc, ce, pa, pe, ps, guess, res)
     if st != OK:
         return st
     dy[0] = v
-    put_state(act_derivative(x, sigma, l, ce, pa), dy)
+    put_state(act_derivative(x, sigma, y[0], ce, pa), dy)
     for i in range(1, N_STATE + 1):
         if not (dy[i] > -math.inf and dy[i] < math.inf):
             res[1] = dy[i]
@@ -49,22 +57,11 @@ def _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
     col = carray(col_ptr, 8 + N_STATE)
     res = carray(res_ptr, 2)
     ce, pa, pe, ps = unpack(carray(p_ptr, N_PARAMETERS))
-    l = y[0]
-    if not l > 0.0:
-        res[1] = l
-        return ILL_POSED
-    x = get_state(y)
-    q = act_activity(x, l, ce, pa)
-    if not (q > 0.0 and q < math.inf):
-        res[1] = q
-        return BAD_ACTIVITY
-    v, fce, fpee, fsee, fsde, st, bad = ce_velocity(l, q, lmtc, ce, pe, ps, guess)
-    res[0] = v
-    res[1] = bad
+    st, x, q, v, fce, fpee, fsee, fsde = _state_forces(y, lmtc, ce, pa, pe, ps, guess, res)
     if st != OK:
         return st
     col[0] = fsee + fsde
-    col[1] = l
+    col[1] = y[0]
     col[2] = v
     col[3] = q
     col[4] = fce

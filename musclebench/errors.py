@@ -49,7 +49,14 @@ class DatasetError(MusclebenchError):
 
 
 class SimulationError(MusclebenchError):
-    """The simulator could not produce a trajectory (integrator failure)."""
+    """The simulator could not produce a trajectory (integrator failure).
+
+    ``infeasible`` is True when the parameter values have no computable trajectory (no force
+    equilibrium, an ill-posed state, the step budget or step-size underflow), False when a law
+    returned an invalid value or raised: a fit replaces infeasible start points by others.
+    """
+
+    infeasible: bool = False
 
 
 class IllPosedStateError(SimulationError):
@@ -60,6 +67,8 @@ class IllPosedStateError(SimulationError):
     time, l_ce, q, state
         Where it happened.
     """
+
+    infeasible = True
 
     def __init__(self, message: str, time: float, l_ce: float, q: float):
         super().__init__(message)

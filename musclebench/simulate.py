@@ -233,15 +233,17 @@ def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc
             f"{comb.name}: no finite CE velocity balances the forces {where}, l_MTC = "
             f"{l_mtc} m: the model is ill-posed here (an undamped series element beyond the "
             "eccentric asymptote, or a law without a force equilibrium)", time=t, l_ce=l, q=q)
-    if status == st.NO_EQUILIBRIUM:
-        return SimulationError(f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m")
-    if status == st.STEP_BUDGET:
-        return SimulationError(
-            f"{comb.name}: more than {max_steps} integrator steps by t = {t:.6g} s "
-            f"(l_CE = {l:.6g} m, q = {q:.4g}) at l_MTC = {l_mtc} m")
-    if status == st.STEP_FAILURE:
-        return SimulationError(
-            f"{comb.name}: integrator step size underflow {where} at l_MTC = {l_mtc} m")
+    if status in (st.NO_EQUILIBRIUM, st.STEP_BUDGET, st.STEP_FAILURE):
+        if status == st.NO_EQUILIBRIUM:
+            msg = f"{comb.name}: no static equilibrium at l_MTC = {l_mtc} m"
+        elif status == st.STEP_BUDGET:
+            msg = (f"{comb.name}: more than {max_steps} integrator steps by t = {t:.6g} s "
+                   f"(l_CE = {l:.6g} m, q = {q:.4g}) at l_MTC = {l_mtc} m")
+        else:
+            msg = f"{comb.name}: integrator step size underflow {where} at l_MTC = {l_mtc} m"
+        err = SimulationError(msg)
+        err.infeasible = True
+        return err
     if status == st.BAD_ECCENTRIC:
         law = "ecc_hyperbola" if kernel.laws["ecc_force"].__name__ == "_stub_force" else "ecc_force"
         return SimulationError(_bad_law(comb, kernel, "eccentric", law,

@@ -74,7 +74,9 @@ def test_ill_posed_combination_fails_with_reason(ranking):
     msg = row["message"]
     assert "ill-posed" in msg or "no finite CE velocity" in msg, msg
     res = ranking.results["hatze/haeufle2014/undamped"]
-    assert res.n_starts == 2 and res.start_sse == [math.inf, math.inf]
+    # ill-posed at every start point: the 2 starts and all 2 x 10 replacements are rejected
+    assert res.n_starts == 0 and res.start_sse == [] and res.n_rejected == 22
+    assert "likewise at every one of the 22 start points" in msg, msg
 
 
 def test_rest_of_ranking_is_complete(ranking):
@@ -112,3 +114,33 @@ def test_ranking_json_is_strict_json(ranking):
         raise ValueError(f"non-standard JSON constant {name}")
 
     json.loads(ranking.to_json(), parse_constant=reject)
+
+
+def test_infeasible_start_points_are_replaced():
+    # zajac/exponential/undamped at the piglet preset reaches the eccentric asymptote after
+    # switch-off at 52.3 mm (docs/model.md section 5; the independent solve_ivp baseline fails
+    # there too, tests/test_oracle_baseline.py); other start points can be simulated.
+    from musclebench.fit.optimise import fit_problem, replacement_points, start_points
+    from musclebench.fit.problem import FitProblem
+
+    ds = mb.load_dataset(mb.data.default_dataset_path()).subset(["h085"])
+    comb = mb.combination("zajac", "exponential", "undamped")
+    problem = FitProblem(ds, comb, switching="fixed")
+    with pytest.raises(mb.errors.SimulationError) as info:
+        problem.residuals(problem.x0)
+    assert info.value.infeasible
+    res = fit_problem(problem, starts=2, seed=0, max_nfev=6)
+    assert res.status == "ok", res.message
+    assert res.n_starts == 2 and len(res.start_sse) == 2 and res.n_rejected >= 1
+    assert f"{res.n_rejected} start point" in res.message and "integrator steps" in res.message
+    # the reported optimum is simulable and its SSE is what the data give
+    x = [res.values[n] for n in problem.names]
+    r = problem.residuals(x)
+    assert float(r @ r) == pytest.approx(res.sse, rel=1e-12)
+    # replacements are their own seeded sequence, inside the bounds, none a start point
+    a = start_points(problem, 3, 7)
+    b = replacement_points(problem, 5, 7)
+    assert b.shape == (5, len(problem.names))
+    assert (b > problem.lower).all() and (b < problem.upper).all()
+    assert not any((row == a).all(axis=1).any() for row in b)
+    assert (replacement_points(problem, 5, 7) == b).all()

@@ -5,6 +5,11 @@ Latin hypercube: model parameters log-uniform within [x/``spread``, x·``spread`
 value (clipped to the bounds), switching times uniform within their window. The seed of each
 combination is derived from the user's seed and the combination's name, so results do not depend
 on the order or the number of workers.
+
+A start point at which the model cannot be simulated (an undamped combination beyond its
+eccentric asymptote, say; docs/model.md §5) is not a start: it is replaced by the next point of
+a second seeded Latin hypercube, up to ``REPLACEMENT_DRAWS`` × ``starts`` replacements, and
+counted in :attr:`FitResult.n_rejected`.
 """
 from __future__ import annotations
 
@@ -34,6 +39,8 @@ XTOL = 1e-8
 GTOL = 1e-8
 #: Correlations above this (absolute) flag a parameter pair as poorly identifiable.
 CORRELATION_FLAG = 0.95
+#: Replacement start points drawn per requested start when start points cannot be simulated.
+REPLACEMENT_DRAWS = 10
 
 
 @dataclass
@@ -53,6 +60,7 @@ class FitResult:
     k: int = 0
     n_starts: int = 0
     n_best: int = 0
+    n_rejected: int = 0  # start points that could not be simulated (replaced by others)
     start_sse: list[float] = field(default_factory=list)
     nfev: int = 0
     seconds: float = 0.0
@@ -101,12 +109,25 @@ def combination_seed(seed: int, name: str) -> int:
 
 def start_points(problem: FitProblem, starts: int, seed: int, spread: float = 2.0) -> np.ndarray:
     """``starts`` start vectors (row 0 = preset and nominal switching times)."""
+    return _sample(problem, starts - 1, seed, spread, include_preset=True)
+
+
+def replacement_points(problem: FitProblem, n: int, seed: int, spread: float = 2.0
+                       ) -> np.ndarray:
+    """``n`` further start vectors, drawn as :func:`start_points` draws its random ones but
+    from a second seeded Latin hypercube (replacements for start points that cannot be
+    simulated; the first ``starts`` points do not depend on how many are drawn here)."""
+    return _sample(problem, n, (seed + 0x9E3779B9) % (2**32), spread, include_preset=False)
+
+
+def _sample(problem: FitProblem, n: int, seed: int, spread: float, include_preset: bool
+            ) -> np.ndarray:
     x0 = problem.x0
     lo, hi = problem.lower, problem.upper
-    pts = [x0]
-    if starts > 1:
+    pts = [x0] if include_preset else []
+    if n > 0:
         sampler = qmc.LatinHypercube(d=x0.size, seed=np.random.default_rng(seed))
-        u = sampler.random(starts - 1)
+        u = sampler.random(n)
         for row in u:
             x = np.empty_like(x0)
             for j, p in enumerate(problem.free):
@@ -117,6 +138,8 @@ def start_points(problem: FitProblem, starts: int, seed: int, spread: float = 2.
                 else:
                     x[j] = lo[j] + row[j] * (hi[j] - lo[j])
             pts.append(x)
+    if not pts:
+        return np.empty((0, x0.size))
     out = np.array(pts)
     # least_squares wants starts strictly inside the bounds
     span = hi - lo
@@ -193,17 +216,32 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     comb = problem.combination
     if not problem.free:
         starts = 1
-    pts = start_points(problem, max(1, starts), combination_seed(seed, comb.name))
+    starts = max(1, starts)
+    cseed = combination_seed(seed, comb.name)
+    pts = start_points(problem, starts, cseed)
     best: Optional[tuple[float, lmfit.minimizer.MinimizerResult]] = None
     start_sse: list[float] = []
     reasons: list[str] = []
     nfev = 0
-    for x in pts:
+    rejected = 0
+    first_rejection = ""
+    replacements: Optional[np.ndarray] = None
+    queue = list(pts)
+    while queue and len(start_sse) < starts:
+        x = queue.pop(0)
         obj = _Objective(problem)
-        r0, err = problem.safe_residuals(x)
-        if err:
-            reasons.append(err)
-            start_sse.append(math.inf)
+        try:
+            r0 = problem.residuals(x)
+        except MusclebenchError as exc:
+            reasons.append(str(exc))
+            if not getattr(exc, "infeasible", False):  # a law's invalid value or exception
+                start_sse.append(math.inf)
+                continue
+            rejected += 1
+            first_rejection = first_rejection or str(exc)
+            if replacements is None and problem.free:
+                replacements = replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)
+                queue.extend(replacements)
             continue
         if not problem.free:
             sse = float(r0 @ r0)
@@ -232,9 +270,12 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     seconds = time.perf_counter() - t0
     if best is None:
         reason = reasons[0] if reasons else "no start could be simulated"
+        if not start_sse and rejected > 1:
+            reason += f" (and likewise at every one of the {rejected} start points tried)"
         return FitResult(comb.name, comb.key, "failed", message=reason, free=problem.names,
-                         n_points=problem.n_points, k=len(problem.free), n_starts=len(pts),
-                         start_sse=start_sse, nfev=nfev, seconds=seconds)
+                         n_points=problem.n_points, k=len(problem.free),
+                         n_starts=len(start_sse), n_rejected=rejected, start_sse=start_sse,
+                         nfev=nfev, seconds=seconds)
     sse, res = best
     if res is None:
         xb = problem.x0
@@ -244,11 +285,15 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         xb = obj_vector(problem, res.params)
         stderr, correlated = _uncertainties(problem, res)
     n_best = sum(1 for s in start_sse if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
+    message = ""
+    if rejected:
+        message = (f"{rejected} start point{'s' if rejected > 1 else ''} could not be simulated "
+                   f"and {'were' if rejected > 1 else 'was'} replaced (first: {first_rejection})")
     return FitResult(
-        comb.name, comb.key, "ok", message="", values=problem.values(xb), free=problem.names,
+        comb.name, comb.key, "ok", message=message, values=problem.values(xb), free=problem.names,
         stderr=stderr, correlated=correlated, sse=sse, n_points=problem.n_points,
-        k=len(problem.free), n_starts=len(pts), n_best=n_best, start_sse=start_sse, nfev=nfev,
-        seconds=seconds,
+        k=len(problem.free), n_starts=len(start_sse), n_best=n_best, n_rejected=rejected,
+        start_sse=start_sse, nfev=nfev, seconds=seconds,
     )
 
 

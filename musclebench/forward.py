@@ -179,32 +179,83 @@ class ForwardModel:
                             max_steps=self.max_steps,
                             backend="compiled" if self.kernel.compiled else "python")
 
-    def jacobian(self, x: np.ndarray, f0: Sequence[np.ndarray]) -> np.ndarray:
-        """Forward-difference ∂F/∂x (stacked trials × entries of x), using the structure: a
+    def jacobian(self, x: np.ndarray, f0: Sequence[np.ndarray],
+                 steps: Optional[Sequence[float]] = None, central: bool = False,
+                 strict: bool = False) -> np.ndarray:
+        """Finite-difference ∂F/∂x (stacked trials × entries of x), using the structure: a
         model-parameter column needs every trial, a switching-time column only its own trial.
-        Steps go inwards at an upper bound; a trial that cannot be simulated at the step leaves
-        its part of the column at zero (the step left the feasible region)."""
+
+        Parameters
+        ----------
+        x, f0
+            The point and the forces there (one array per trial).
+        steps
+            Absolute step of each entry of x (default: ``FD_REL_STEP`` · max(|x|, 10⁻³ · bound
+            range) for model parameters, ``FD_SWITCH_STEP`` for switching times). A zero step
+            gives a zero column.
+        central
+            Central differences where x ± h lie within the bounds; otherwise (and by default)
+            one-sided, forward unless that leaves the upper bound.
+        strict
+            Raise the simulation error of a trial that cannot be simulated at a step. By
+            default its part of the column stays zero (in a fit: the step left the feasible
+            region).
+        """
         J = np.zeros((int(self.offsets[-1]), x.size))
         lo, hi = self.lower, self.upper
         for j, par in enumerate(self.free):
-            if par.kind == "model":
+            if steps is not None:
+                h = float(steps[j])
+            elif par.kind == "model":
                 h = FD_REL_STEP * max(abs(x[j]), 1e-3 * (hi[j] - lo[j]))
             else:
                 h = FD_SWITCH_STEP
-            sign = 1.0 if x[j] + h <= hi[j] else -1.0
-            xp = x.copy()
-            xp[j] += sign * h
+            if h == 0.0:
+                continue
+            if central and x[j] - h >= lo[j] and x[j] + h <= hi[j]:
+                points = (x[j] - h, x[j] + h)
+            elif x[j] + h <= hi[j]:
+                points = (x[j], x[j] + h)
+            else:
+                points = (x[j] - h, x[j])
             trials = range(len(self.trials)) if par.trial is None else (par.trial,)
-            p = self.parameter_vector(xp)
-            prots = self.protocols(xp)
+            ends = [self._forces_at(x, j, v, trials, f0, strict) for v in points]
             for i in trials:
-                try:
-                    fi = self.trial_forces(xp, i, p, prots[i])
-                except MusclebenchError:
-                    continue
-                sl = slice(self.offsets[i], self.offsets[i + 1])
-                J[sl, j] = (fi - f0[i]) / (sign * h)
+                if i in ends[0] and i in ends[1]:
+                    sl = slice(self.offsets[i], self.offsets[i + 1])
+                    J[sl, j] = (ends[1][i] - ends[0][i]) / (points[1] - points[0])
         return J
+
+    def _forces_at(self, x: np.ndarray, j: int, v: float, trials, f0, strict: bool
+                   ) -> dict[int, np.ndarray]:
+        """Forces of ``trials`` with entry j of x set to v (f0 where v is x[j]); a trial that
+        cannot be simulated is left out, or raises with ``strict``."""
+        if v == x[j]:
+            return {i: f0[i] for i in trials}
+        xp = x.copy()
+        xp[j] = v
+        p = self.parameter_vector(xp)
+        prots = self.protocols(xp)
+        out: dict[int, np.ndarray] = {}
+        for i in trials:
+            try:
+                out[i] = self.trial_forces(xp, i, p, prots[i])
+            except MusclebenchError:
+                if strict:
+                    raise
+        return out
+
+
+def forces_at(combination: Combination, params: ModelParameters,
+              trials: Sequence[TrialSetup]) -> list[np.ndarray]:
+    """F_MTC [N] of every trial at ``params`` (a forward model with nothing free).
+
+    Raises
+    ------
+    MusclebenchError
+        The typed simulation error of the first trial that cannot be simulated.
+    """
+    return ForwardModel(combination, params, trials, []).forces(np.empty(0))
 
 
 def switching_parameters(trials: Sequence[TrialSetup], mode: str,

@@ -35,13 +35,17 @@ def test_measured_comparison(measured):
     assert not measured.synthetic and len(measured.trials) == 8
     ranking = compare(measured, starts=1, jobs=2)
     assert len(ranking.rows) == 12
+    # no built-in combination fails on the measured curves (start points that cannot be
+    # simulated are replaced, and the row says so)
     for row in ranking.rows:
-        assert row["status"] in ("ok", "failed"), row
-        if row["status"] == "ok":
-            assert math.isfinite(row["aic"]) and row["message"] == ""
+        assert row["status"] == "ok", row
+        assert math.isfinite(row["aic"]), row
+        res = ranking.results[row["combination"]]
+        assert res.n_starts == 1
+        if res.n_rejected:
+            assert row["message"].startswith(f"{res.n_rejected} start point"), row
         else:
-            assert row["message"], row
-    ok = [r for r in ranking.rows if r["status"] == "ok"]
-    assert ok, ranking.rows
+            assert row["message"] == "", row
+    ok = ranking.rows
     assert min(r["rmse_N"] for r in ok) < 1.5
     assert ranking.best.combination == ok[0]["combination"]

@@ -17,8 +17,8 @@ allowed; a small ridge keeps the first, under-determined steps finite). The stan
 (eight piglet lengths, 0.1/1.1/1.5 s) is the reference.
 
 :func:`verify` checks the prediction: it simulates noisy data (seeded) under two experiments and
-refits the target and the nuisance parameters (and per-trial switching times) by
-``scipy.optimize.least_squares`` from the truth, several times, and reports the empirical sd.
+refits the target and the nuisance parameters (and per-trial switching times) with the fitter of
+the comparisons from the truth, several times, and reports the empirical sd.
 """
 from __future__ import annotations
 
@@ -30,7 +30,10 @@ import numpy as np
 
 from ..errors import MusclebenchError, SimulationError
 from ..model.combination import Combination, ModelParameters
-from ..simulate import Protocol, simulate_ice
+from ..fit.optimise import fit_problem
+from ..fit.problem import FitProblem
+from ..forward import TrialSetup, forces_at
+from ..simulate import Protocol
 from .sensitivity import force_jacobian
 
 __all__ = ["Candidate", "CandidateInfo", "DesignResult", "candidate_grid", "candidate_info",
@@ -311,70 +314,32 @@ def refit(comb: Combination, start: ModelParameters, experiment: Sequence[Candid
           data: Sequence[np.ndarray], names: Sequence[str], dt: float = 1e-3,
           switching: bool = True, max_nfev: int = 30,
           times: Optional[Sequence[np.ndarray]] = None) -> dict[str, Any]:
-    """Least-squares refit of ``names`` (log scale, within bounds) and, with ``switching``,
-    each ICE's t_on/t_off, from ``start``; a minimal stand-in for the project's fitter.
+    """Fit ``names`` and, with ``switching``, each ICE's t_on/t_off (within ±50 ms, as in a
+    comparison) to the simulated ``data`` of ``experiment``, from ``start``, one start.
 
-    ``times`` gives each ICE's sample times (default every ``dt`` from 0 to its t_end).
-    Returns ``{"values": {...}, "switching": [(t_on, t_off), ...], "cost": ..., "status": ...}``.
+    The fit is the project's (:func:`musclebench.fit.optimise.fit_problem` on
+    :meth:`musclebench.fit.problem.FitProblem.from_trials`, points weighted equally): the
+    verification tests the estimator a comparison uses. ``times`` gives each ICE's sample
+    times (default every ``dt`` from 0 to its t_end).
+    Returns ``{"values": {...}, "switching": [(t_on, t_off), ...], "cost": ..., "status": ...,
+    "nfev": ...}`` (cost = SSE/2).
     """
-    from scipy.optimize import least_squares
-
-    specs = comb.specs()
-    flat = start.flat()
-    k = len(names)
-    x0 = [math.log(flat[n]) for n in names]
-    lo = [math.log(max(specs[n].lower, 1e-300)) for n in names]
-    hi = [math.log(specs[n].upper) for n in names]
-    if switching:
-        for c in experiment:
-            x0 += [c.t_on, c.t_off]
-            lo += [max(c.t_on - 0.05, 0.0), c.t_off - 0.05]
-            hi += [c.t_on + 0.05, min(c.t_off + 0.05, c.t_end)]
-    x0 = np.clip(x0, lo, hi)
     if times is None:
         times = [c.protocol.times(dt) for c in experiment]
-    times = [np.asarray(t, float) for t in times]
-    sizes = [t.size for t in times]
-
-    def unpack(x):
-        p = start.replace({n: math.exp(v) for n, v in zip(names, x[:k])})
-        prots = []
-        for j, c in enumerate(experiment):
-            if switching:
-                on, off = x[k + 2 * j], x[k + 2 * j + 1]
-                on, off = min(on, off), max(on, off)
-                prots.append(Protocol(on, off, c.t_end))
-            else:
-                prots.append(c.protocol)
-        return p, prots
-
-    def resid(x):
-        p, prots = unpack(x)
-        out = []
-        for c, pr, t, y in zip(experiment, prots, times, data):
-            out.append(simulate_ice(comb, p, c.l_mtc, pr, times=t).F_MTC - y)
-        return np.concatenate(out)
-
-    def jac(x):
-        p, prots = unpack(x)
-        n_sw = 2 * len(experiment) if switching else 0
-        Jt = np.zeros((sum(sizes), k + n_sw))
-        row = 0
-        for j, (c, pr, t) in enumerate(zip(experiment, prots, times)):
-            _, J, _ = force_jacobian(comb, p, c.l_mtc, pr, t, names, 1e-4, switching=switching)
-            Jt[row:row + t.size, :k] = J[:, :k]
-            if switching:
-                Jt[row:row + t.size, k + 2 * j:k + 2 * j + 2] = J[:, k:]
-            row += t.size
-        return Jt
-
-    sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev,
-                        xtol=1e-10, ftol=1e-10)
-    p, prots = unpack(sol.x)
-    flat = p.flat()
-    return {"values": {n: flat[n] for n in names},
-            "switching": [(pr.t_on, pr.t_off) for pr in prots] if switching else None,
-            "cost": float(sol.cost), "status": int(sol.status), "nfev": int(sol.nfev)}
+    setups = [TrialSetup(f"ice{j}", c.l_mtc, np.asarray(t, float), c.protocol)
+              for j, (c, t) in enumerate(zip(experiment, times))]
+    problem = FitProblem.from_trials(comb, start, setups, data, names,
+                                     switching="per-trial" if switching else "fixed",
+                                     weighting="point")
+    res = fit_problem(problem, starts=1, max_nfev=max_nfev)
+    if not res.ok:
+        raise SimulationError(f"design refit failed: {res.message}")
+    sw = None
+    if switching:
+        sw = [(res.values[f"switch.{s.label}.t_on"], res.values[f"switch.{s.label}.t_off"])
+              for s in setups]
+    return {"values": {n: res.values[n] for n in names}, "switching": sw,
+            "cost": 0.5 * res.sse, "status": res.status, "nfev": res.nfev}
 
 
 def verify(comb: Combination, params: ModelParameters, experiments: Mapping[str, Sequence[Candidate]],
@@ -392,7 +357,8 @@ def verify(comb: Combination, params: ModelParameters, experiments: Mapping[str,
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"target": target, "truth": truth, "repeats": repeats, "seed": seed,
                            "nuisance": names[1:], "experiments": {}}
-    clean = {name: [simulate_ice(comb, params, c.l_mtc, c.protocol, dt=dt).F_MTC for c in exp]
+    clean = {name: forces_at(comb, params, [TrialSetup(f"ice{j}", c.l_mtc, c.protocol.times(dt),
+                                                        c.protocol) for j, c in enumerate(exp)])
              for name, exp in experiments.items()}
     est: dict[str, list[float]] = {name: [] for name in experiments}
     for _ in range(repeats):

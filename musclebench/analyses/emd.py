@@ -33,7 +33,8 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from ..errors import MusclebenchError, SimulationError
-from ..simulate import Protocol, simulate_ice
+from ..forward import TrialSetup, forces_at
+from ..simulate import Protocol
 
 __all__ = ["noise_level", "ChangePoint", "change_point", "TrialEMD", "EMDResult", "emd",
            "detection_delay", "fit_switching", "DetectorSettings"]
@@ -303,7 +304,7 @@ def detection_delay(comb, params, l_mtc: float, time: np.ndarray, protocol: Prot
     s = DetectorSettings(**{**s.__dict__, "bootstrap": 0})
     t = np.asarray(time, float)
     t = t[(t >= 0) & (t <= protocol.t_end)]
-    clean = simulate_ice(comb, params, l_mtc, protocol, times=t).F_MTC
+    clean = forces_at(comb, params, [TrialSetup("ice", l_mtc, t, protocol)])[0]
     rng = np.random.default_rng(seed)
     n = replicates if sigma > 0 else 1
     d_on, d_off = [], []

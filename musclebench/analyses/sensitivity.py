@@ -21,7 +21,8 @@ import numpy as np
 
 from ..errors import MusclebenchError, SimulationError
 from ..model.combination import Combination, ModelParameters
-from ..simulate import Protocol, simulate_ice
+from ..forward import ForwardModel, FreeParameter, TrialSetup, model_free
+from ..simulate import Protocol
 
 __all__ = ["SensitivityResult", "sensitivity", "default_parameters", "force_jacobian",
            "display_name"]
@@ -60,10 +61,6 @@ def _steps(value: float, lower: float, upper: float, h: float) -> tuple[float, f
     return value, hi_v, "forward"
 
 
-def _simulate(comb, params, l_mtc, protocol, times):
-    return simulate_ice(comb, params, l_mtc, protocol, times=times).F_MTC
-
-
 def force_jacobian(comb: Combination, params: ModelParameters, l_mtc: float, protocol: Protocol,
                    times: np.ndarray, names: Sequence[str], rel_step: float = 1e-3,
                    switching: bool = False, switch_step: float = 1e-4
@@ -73,41 +70,33 @@ def force_jacobian(comb: Combination, params: ModelParameters, l_mtc: float, pro
     Returns ``(F, J, columns)``: ``J[:, j] = p_j ∂F/∂p_j`` [N] for each name (central differences
     of relative step ``rel_step``, one-sided at a bound), followed when ``switching`` by
     ∂F/∂t_on and ∂F/∂t_off [N/s] (central differences of ``switch_step`` seconds, shrunk so that
-    the protocol stays valid). Zero-valued parameters get a zero column.
+    the protocol stays valid). Zero-valued parameters get a zero column. The simulations go
+    through the forward model (:class:`musclebench.forward.ForwardModel`), as in a fit.
+
+    Raises
+    ------
+    SimulationError
+        If the ICE cannot be simulated at the point or at one of the steps.
     """
     times = np.asarray(times, float)
-    specs = comb.specs()
-    flat = params.flat()
-    F = _simulate(comb, params, l_mtc, protocol, times)
-    cols = []
-    for n in names:
-        v = flat[n]
-        if v == 0.0:
-            cols.append(np.zeros_like(F))
-            continue
-        sp = specs[n]
-        lo, hi, _ = _steps(v, sp.lower, sp.upper, rel_step)
-        f_hi = F if hi == v else _simulate(comb, params.replace({n: hi}), l_mtc, protocol, times)
-        f_lo = F if lo == v else _simulate(comb, params.replace({n: lo}), l_mtc, protocol, times)
-        cols.append((f_hi - f_lo) / (hi - lo) * v)
+    free = model_free(comb, params, names)
+    steps = [rel_step * abs(p.value) for p in free]
     names_out = list(names)
     if switching:
         t_on, t_off, t_end = protocol.t_on, protocol.t_off, protocol.t_end
-        for which in ("t_on", "t_off"):
-            base = getattr(protocol, which)
-            room_lo = base - (0.0 if which == "t_on" else t_on)
-            room_hi = (t_off if which == "t_on" else t_end) - base
-            d = min(switch_step, 0.5 * room_lo if room_lo > 0 else switch_step,
-                    0.5 * room_hi if room_hi > 0 else switch_step)
-            lo_b, hi_b = max(base - d, 0.0), base + d
-            kw = {"t_on": t_on, "t_off": t_off, "t_end": t_end}
-            f = []
-            for b in (lo_b, hi_b):
-                kw[which] = b
-                f.append(_simulate(comb, params, l_mtc, Protocol(**kw), times))
-            cols.append((f[1] - f[0]) / (hi_b - lo_b))
-            names_out.append(which)
-    return F, np.column_stack(cols) if cols else np.zeros((F.size, 0)), names_out
+        free += [FreeParameter("t_on", t_on, 0.0, t_off, "s", 0, "t_on"),
+                 FreeParameter("t_off", t_off, t_on, t_end, "s", 0, "t_off")]
+        for room_lo, room_hi in ((t_on, t_off - t_on), (t_off - t_on, t_end - t_off)):
+            steps.append(min(switch_step, 0.5 * room_lo if room_lo > 0 else switch_step,
+                             0.5 * room_hi if room_hi > 0 else switch_step))
+        names_out += ["t_on", "t_off"]
+    forward = ForwardModel(comb, params, [TrialSetup("ice", l_mtc, times, protocol)], free)
+    x = forward.x0
+    F = forward.trial_forces(x, 0)
+    J = forward.jacobian(x, [F], steps=steps, central=True, strict=True)
+    k = len(names)
+    J[:, :k] *= x[:k]
+    return F, J, names_out
 
 
 @dataclass

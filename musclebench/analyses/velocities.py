@@ -18,7 +18,8 @@ import numpy as np
 from ..errors import MusclebenchError, SimulationError
 from ..model.combination import Combination, ModelParameters
 from ..model.elements import v_max as _v_max
-from ..simulate import Protocol, simulate_ice
+from ..forward import ForwardModel, TrialSetup
+from ..simulate import Protocol
 
 __all__ = ["VelocityResult", "velocities"]
 
@@ -130,7 +131,9 @@ def velocities(combination: Combination, params: ModelParameters, lengths: Seque
         row: dict[str, Any] = {"trial": ids[j], "l_mtc": l, "t_on": prot.t_on,
                                "t_off": prot.t_off}
         try:
-            res = simulate_ice(combination, params, l, prot, dt=dt)
+            forward = ForwardModel(combination, params,
+                                   [TrialSetup(ids[j], l, prot.times(dt), prot)], [])
+            res = forward.simulate(np.empty(0), 0)
         except SimulationError as exc:
             row.update(shortening_pct=None, lengthening_pct=None, error=str(exc))
             rows.append(row)

@@ -39,6 +39,13 @@ DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
 
 
+def _check_modes(switching: str, weighting: str) -> None:
+    if switching not in SWITCHING_MODES:
+        raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
+    if weighting not in WEIGHTINGS:
+        raise FitError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+
+
 def lmfit_name(qualified: str) -> str:
     """A valid lmfit parameter name for a qualified name (``activation.m`` → ``activation__m``)."""
     return re.sub(r"[^0-9a-zA-Z_]", "_", qualified.replace(".", "__"))
@@ -72,23 +79,16 @@ class FitProblem:
                  fix: Optional[Mapping[str, float]] = None, switching: str = "per-trial",
                  window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
                  max_steps: int = MAX_STEPS):
-        if switching not in SWITCHING_MODES:
-            raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
-        if weighting not in WEIGHTINGS:
-            raise FitError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+        _check_modes(switching, weighting)
         self.dataset = dataset
-        self.combination = combination
-        self.switching = switching
-        self.window = (float(window[0]), float(window[1]))
-        self.weighting = weighting
-        self.trials = tuple(dataset.trials)
-        if not self.trials:
+        trials = tuple(dataset.trials)
+        if not trials:
             raise FitError("the dataset has no trials")
         specs = combination.specs()
         fixed = dict(dataset.fixed_parameters)
         fixed.update(fix or {})
         fixed = {k: v for k, v in fixed.items() if k in specs}  # other combinations' parameters
-        self.base: ModelParameters = combination.parameters(dataset.preset, fixed)
+        base = combination.parameters(dataset.preset, fixed)
         if fit is None:
             names = [n for n in combination.fitted_by_default() if n not in fixed]
         else:
@@ -98,6 +98,46 @@ class FitProblem:
                     f"--fit: {combination.name} has no parameter {', '.join(map(repr, unknown))}"
                 )
             names = [n for n in fit if n not in (fix or {})]
+        times = [np.ascontiguousarray(t.time, dtype=float) for t in trials]
+        nominal = dataset.protocol
+        setups = [TrialSetup(t.id, t.l_mtc, ts,
+                             Protocol(nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1]))))
+                  for t, ts in zip(trials, times)]
+        self._build(combination, base, names, setups, [t.force for t in trials], switching,
+                    window, weighting, max_steps)
+
+    @classmethod
+    def from_trials(cls, combination: Combination, base: ModelParameters,
+                    trials: Sequence[TrialSetup], data: Sequence[np.ndarray],
+                    fit: Sequence[str], switching: str = "per-trial",
+                    window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
+                    max_steps: int = MAX_STEPS) -> "FitProblem":
+        """A fit problem of in-memory trials, each with its own nominal protocol (simulated
+        experiments, for example): ``data[i]`` are the forces [N] at ``trials[i].times``, and
+        ``fit`` the model parameters to fit (the rest stay at ``base``)."""
+        _check_modes(switching, weighting)
+        if not trials:
+            raise FitError("a fit needs at least one trial")
+        specs = combination.specs()
+        unknown = [n for n in fit if n not in specs]
+        if unknown:
+            raise ParameterError(f"{combination.name} has no parameter "
+                                 f"{', '.join(map(repr, unknown))}")
+        self = cls.__new__(cls)
+        self.dataset = None
+        setups = [TrialSetup(t.label, t.l_mtc, np.ascontiguousarray(t.times, dtype=float),
+                             t.protocol) for t in trials]
+        self._build(combination, base, list(fit), setups, data, switching, window, weighting,
+                    max_steps)
+        return self
+
+    def _build(self, combination: Combination, base: ModelParameters, names: Sequence[str],
+               setups: Sequence[TrialSetup], data: Sequence[np.ndarray], switching: str,
+               window: tuple[float, float], weighting: str, max_steps: int) -> None:
+        self.combination = combination
+        self.switching = switching
+        self.window = (float(window[0]), float(window[1]))
+        self.weighting = weighting
         for group in combination.exclusive_groups():
             both = [n for n in group if n in names]
             if len(both) > 1:
@@ -105,28 +145,26 @@ class FitProblem:
                     f"{' and '.join(both)} enter the model only as a product and cannot be "
                     "fitted together; fit one of them"
                 )
+        self.base: ModelParameters = base
         # sample times, data and weights
-        self.times = [np.ascontiguousarray(t.time, dtype=float) for t in self.trials]
-        self.data = [np.asarray(t.force, float) for t in self.trials]
+        self.times = [s.times for s in setups]
+        self.data = [np.asarray(d, float) for d in data]
         n_total = sum(t.size for t in self.times)
         self.n_points = n_total
         if weighting == "trial":
-            w = [n_total / (len(self.trials) * t.size) for t in self.times]
+            w = [n_total / (len(setups) * t.size) for t in self.times]
         else:
-            w = [1.0] * len(self.trials)
+            w = [1.0] * len(setups)
         self.sqrt_w = [math.sqrt(x) for x in w]
-        nominal = dataset.protocol
-        self.t_end = [max(nominal.t_end, float(t[-1])) for t in self.times]
-        setups = [TrialSetup(t.id, t.l_mtc, times, Protocol(nominal.t_on, nominal.t_off, t_end))
-                  for t, times, t_end in zip(self.trials, self.times, self.t_end)]
-        free = model_free(combination, self.base, names)
+        self.t_end = [s.protocol.t_end for s in setups]
+        free = model_free(combination, base, names)
         self.n_model = len(free)
         free += switching_parameters(setups, switching, self.window)
-        self.forward = ForwardModel(combination, self.base, setups, free, max_steps=max_steps)
+        self.forward = ForwardModel(combination, base, setups, free, max_steps=max_steps)
         self.free: list[FreeParameter] = self.forward.free
         self.names = self.forward.names
         self.offsets = self.forward.offsets
-        self.last_error: Optional[str] = None
+        self.trials = self.forward.trials  # TrialSetup: label, l_mtc, times, protocol
 
     # -- parameters (delegated to the forward model) --------------------------------------------
     @property

@@ -239,6 +239,10 @@ def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc
         elif status == st.STEP_BUDGET:
             msg = (f"{comb.name}: more than {max_steps} integrator steps by t = {t:.6g} s "
                    f"(l_CE = {l:.6g} m, q = {q:.4g}) at l_MTC = {l_mtc} m")
+            if info[st.INFO_STIFF_STEPS] > 0.5 * max_steps:
+                msg += (f"; {int(info[st.INFO_STIFF_STEPS])} of them by the implicit method, "
+                        "as when an undamped model is pinned at its eccentric asymptote closer "
+                        "than double precision resolves (docs/model.md, section 5)")
         else:
             msg = f"{comb.name}: integrator step size underflow {where} at l_MTC = {l_mtc} m"
         err = SimulationError(msg)

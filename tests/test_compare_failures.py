@@ -125,7 +125,7 @@ def test_infeasible_start_points_are_replaced():
 
     ds = mb.load_dataset(mb.data.default_dataset_path()).subset(["h085"])
     comb = mb.combination("zajac", "exponential", "undamped")
-    problem = FitProblem(ds, comb, switching="fixed")
+    problem = FitProblem(ds, comb)
     with pytest.raises(mb.errors.SimulationError) as info:
         problem.residuals(problem.x0)
     assert info.value.infeasible

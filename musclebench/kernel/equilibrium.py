@@ -91,7 +91,7 @@ def root_on_side(d, h0, guess, scale, q, fi, A, B, fsee, fpee, dmax, R, ce, pe, 
     is kept, expanded geometrically while hi is unknown, and any step leaving it bisects.
     ``guess`` (a nearby velocity, e.g. the previous stage's) starts a finite-difference Newton
     step. Returns (v, F_CE, F_SDE, status, offending value)."""
-    tol = 1e-13 * (fsee + fpee + ce.F_max)
+    tol = 1e-11 * (fsee + fpee + ce.F_max)
     u_max = V_LIMIT * scale
     lo = 0.0
     hi = math.inf

@@ -176,7 +176,7 @@ def _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info):
 
 @njit(cache=True)
 def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times,
-                  ys, j, info, h):
+                  ys, vs, j, info, h):
     """Integrate from t to t1 (same stimulation) with the 3-stage Radau IIA method; ``f0`` =
     f(y). Simplified Newton iterations on the collocation system (3·ny unknowns, Jacobian
     recomputed every step) handle the strong nonlinearity near the eccentric asymptote, where
@@ -337,6 +337,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
             x = (times[j] - t) / h
             for i in range(ny):
                 ys[j, i] = y[i] + Q[i, 0] * x + Q[i, 1] * x * x + Q[i, 2] * x * x * x
+            vs[j] = (Q[0, 0] + 2.0 * Q[0, 1] * x + 3.0 * Q[0, 2] * x * x) / h
             j += 1
         t = t_new
         h_old = h
@@ -357,7 +358,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
 
 @njit(cache=True)
 def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times, ys,
-                j, info):
+                vs, j, info):
     """Integrate from t0 to t1 with constant stimulation σ, switching to the Radau method
     if the steps become stability-limited. Updates y in place. Returns (status, j)."""
     pp = array_ptr(p)
@@ -393,7 +394,11 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
                 for r in range(s):
                     acc += _A[s, r] * K[r, i]
                 ystage[i] = y[i] + h * acc
-            st = rhs(array_ptr(ystage), sigma, lmtc, pp, K[s - 1, 0], array_ptr(k0), rp)
+            # the velocity solve starts from v extrapolated linearly through the stages so far
+            guess = K[s - 1, 0]
+            if s >= 2:
+                guess = K[0, 0] + (K[s - 1, 0] - K[0, 0]) * (_C[s] / _C[s - 1])
+            st = rhs(array_ptr(ystage), sigma, lmtc, pp, guess, array_ptr(k0), rp)
             bad = res[1]
             info[INFO_RHS] += 1
             if st == ILL_POSED:
@@ -444,6 +449,11 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
                         acc += K[r, i] * (_P[r, 0] * th + _P[r, 1] * p2 + _P[r, 2] * p3
                                           + _P[r, 3] * p4)
                     ys[j, i] = y[i] + h * acc
+                acc = 0.0
+                for r in range(7):
+                    acc += K[r, 0] * (_P[r, 0] + 2.0 * _P[r, 1] * th + 3.0 * _P[r, 2] * p2
+                                      + 4.0 * _P[r, 3] * p3)
+                vs[j] = acc
                 j += 1
             # stiffness test on the accepted step
             num = 0.0
@@ -465,7 +475,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
                     for i in range(ny):
                         k0[i] = K[0, i]
                     return radau_segment(t, t1, y, k0, sigma, lmtc, rhs, activity, p, rtol, atol,
-                                         max_steps, times, ys, j, info, 20.0 * h)
+                                         max_steps, times, ys, vs, j, info, 20.0 * h)
             else:
                 nonstiff_count += 1
                 if nonstiff_count >= _NONSTIFF_RESET:
@@ -499,6 +509,7 @@ def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, t
     for i in range(1, ny):
         atol[i] = atol_x
     ys = np.empty((n, ny))
+    vs = np.zeros(n)  # dl_CE/dt of the dense output: the start of each output's velocity solve
     j = 0
     while j < n and times[j] <= 0.0:
         for i in range(ny):
@@ -512,7 +523,7 @@ def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, t
             continue
         sigma = 1.0 if seg == 1 else 0.0
         st, j = dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
-                            times, ys, j, info)
+                            times, ys, vs, j, info)
         if st != OK:
             return st
     while j < n:  # samples beyond t_end cannot happen (checked by the caller)
@@ -520,11 +531,10 @@ def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, t
             ys[j, i] = y[i]
         j += 1
     col = np.empty(out.shape[0])
-    res[0] = 0.0
     for k in range(n):
         for i in range(ny):
             y[i] = ys[k, i]
-        st = outputs(array_ptr(y), lmtc, array_ptr(p), res[0], array_ptr(col), array_ptr(res))
+        st = outputs(array_ptr(y), lmtc, array_ptr(p), vs[k], array_ptr(col), array_ptr(res))
         if st != OK:
             return _fail(info, st, times[k], y, res[1], activity, p)
         for r in range(out.shape[0]):

@@ -25,6 +25,6 @@ INFO_L = 1             # l_CE there [m]
 INFO_Q = 2             # activity there
 INFO_STEPS = 3         # accepted steps (both methods)
 INFO_VALUE = 4         # the offending value a law returned
-INFO_STIFF_STEPS = 5   # accepted steps of the stiff (Rosenbrock) method
+INFO_STIFF_STEPS = 5   # accepted steps of the stiff (Radau IIA) method
 INFO_RHS = 6           # right-hand-side evaluations
 INFO_SIZE = 8

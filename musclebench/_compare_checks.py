@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import FitError
+from .fit.optimise import STOPS
 
 if TYPE_CHECKING:
     from .fit.optimise import FitResult
@@ -108,7 +109,15 @@ def well_formed(res: FitResult, comb: Combination) -> bool:
               and _is_num(res.sse) and all(_is_num(x) for x in res.start_sse)
               and all(isinstance(getattr(res, f), int) and not isinstance(getattr(res, f), bool)
                       and getattr(res, f) >= 0
-                      for f in ("n_points", "k", "n_starts", "n_best", "nfev"))
+                      for f in ("n_points", "k", "n_starts", "n_best", "n_rejected", "nfev"))
+              and isinstance(res.start_stops, list)
+              and all(x in STOPS for x in res.start_stops)
+              and len(res.start_stops) in (0, len(res.start_sse))
+              and isinstance(res.at_bound, dict)
+              and all(n in res.free and b in ("lower", "upper") for n, b in res.at_bound.items())
+              and isinstance(res.residual_rho, dict)
+              and all(isinstance(k, str) and _is_num(v) for k, v in res.residual_rho.items())
+              and _is_num(res.n_eff)
               and _is_num(res.seconds))
         if ok and res.status == "ok":
             ok = math.isfinite(res.sse) and res.sse >= 0 and res.n_points > 0

@@ -27,6 +27,7 @@ from .fit.optimise import DEFAULT_STARTS, FitResult, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, dumps, provenance, write_json
+from .verdict import Verdict, verdict
 from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
 
 OBJECTIVE = (
@@ -132,11 +133,16 @@ class Ranking:
     def best_parameters(self) -> dict[str, float]:
         return dict(self.best.values) if self.best else {}
 
+    def verdict(self) -> Verdict:
+        """Which sub-model of each role the data favour (:mod:`musclebench.verdict`)."""
+        return verdict(self.rows)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "dataset": {"name": self.dataset_name, "sha256": self.dataset_hash},
             "objective": OBJECTIVE,
             "provenance": provenance(self.settings.to_dict()),
+            "verdict": self.verdict().to_dict(),
             "ranking": self.rows,
             "fits": {n: r.to_dict() for n, r in self.results.items()},
         }
@@ -168,7 +174,8 @@ class Ranking:
 
 
 ROW_COLUMNS = ("rank", "combination", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
-               "akaike_weight", "aicc", "bic", "starts_at_best", "message")
+               "akaike_weight", "aicc", "bic", "n_eff", "aic_eff", "delta_aic_eff", "weight_eff",
+               "bic_eff", "starts_at_best", "converged_at_best", "at_bound", "message")
 
 
 def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
@@ -178,8 +185,14 @@ def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
     aics = [r.aic for r in ok]
     weights = criteria.akaike_weights(aics)
     best = min(aics) if aics else math.nan
+    n_eff = reference_n_eff(ok)
+    effs = [criteria.aic_eff(r.sse, r.n_points, r.k, n_eff) if math.isfinite(n_eff) else math.nan
+            for r in ok]
+    weights_eff = criteria.akaike_weights(effs)
+    best_eff = min(effs) if effs else math.nan
     rows = []
     for i, r in enumerate(ok + failed):
+        eff = effs[i] if r.ok else math.nan
         rows.append({
             "rank": i + 1 if r.ok else None,
             "combination": r.combination,
@@ -194,10 +207,29 @@ def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
             "akaike_weight": weights[i] if r.ok else 0.0,
             "aicc": r.aicc if r.ok else None,
             "bic": r.bic if r.ok else None,
+            "n_eff": n_eff if r.ok and math.isfinite(n_eff) else None,
+            "aic_eff": eff if math.isfinite(eff) else None,
+            "delta_aic_eff": eff - best_eff if math.isfinite(eff) else None,
+            "weight_eff": weights_eff[i] if r.ok else 0.0,
+            "bic_eff": (criteria.bic_eff(r.sse, r.n_points, r.k, n_eff)
+                        if r.ok and math.isfinite(n_eff) else None),
             "starts_at_best": f"{r.n_best}/{r.n_starts}" if r.ok else None,
+            "converged_at_best": f"{r.n_best_converged}/{r.n_starts}" if r.ok else None,
+            "at_bound": ", ".join(f"{n} ({b})" for n, b in r.at_bound.items()) if r.ok else None,
             "message": r.message,
         })
     return rows
+
+
+def reference_n_eff(ok: Sequence[FitResult]) -> float:
+    """The effective sample size every combination's corrected criteria use: that of the
+    residuals of the fit with the lowest SSE (the best description of the noise: a worse fit's
+    residuals also hold its systematic misfit, whose autocorrelation says nothing about the
+    noise). One value for all keeps the corrected criteria comparable."""
+    cands = [r for r in ok if math.isfinite(r.n_eff)]
+    if not cands:
+        return math.nan
+    return min(cands, key=lambda r: (r.sse, r.combination)).n_eff
 
 
 def compare(

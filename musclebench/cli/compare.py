@@ -125,10 +125,16 @@ def run(args) -> int:
     elif args.format == "csv":
         emit(ranking.to_csv())
     else:
-        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic")]
+        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
+                                                    "aic_eff", "bic_eff", "at_bound")]
         emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, {dataset.n_points} points); "
              f"ranked by AIC\n")
+        for sentence in ranking.verdict().sentences():
+            emit(f"verdict: {printable(sentence)}\n")
         emit(format_table(ranking.rows, cols, floatfmt=".5g"))
+        bounds = [r for r in ranking.rows if r.get("at_bound")]
+        for row in bounds:
+            emit(f"at a bound: {row['combination']}: {row['at_bound']}\n")
         for row in ranking.rows:
             if row["status"] != "ok":
                 msg = row["message"]
@@ -166,3 +172,14 @@ def _warn_unconverged(ranking) -> None:
     if thin:
         print(f"musclebench: warning: at most half of the starts reached the best optimum for "
               f"{', '.join(thin)}; the order may change with more --starts", file=sys.stderr)
+    budget = []
+    for r in ok:
+        res = ranking.results[r["combination"]]
+        if res.start_stops and res.start_sse:
+            i = min(range(len(res.start_sse)), key=res.start_sse.__getitem__)
+            if res.start_stops[i] == "budget":
+                budget.append(r["combination"])
+    if budget:
+        print(f"musclebench: warning: the best start of {', '.join(budget)} stopped at the "
+              "evaluation budget, not at a converged optimum; raise --max-nfev",
+              file=sys.stderr)

@@ -41,6 +41,12 @@ GTOL = 1e-8
 CORRELATION_FLAG = 0.95
 #: Replacement start points drawn per requested start when start points cannot be simulated.
 REPLACEMENT_DRAWS = 10
+#: Why a start stopped: a convergence criterion of SciPy's least_squares held (``converged``),
+#: the evaluation budget ran out first (``budget``: not an optimum), or it failed (``failed``:
+#: the optimiser raised, or its final point cannot be simulated).
+STOPS = ("converged", "budget", "failed")
+#: A fitted value within this fraction of its bound range from a bound is at that bound.
+BOUND_RTOL = 1e-6
 
 
 @dataclass
@@ -61,6 +67,10 @@ class FitResult:
     n_starts: int = 0
     n_best: int = 0
     n_rejected: int = 0  # start points that could not be simulated (replaced by others)
+    start_stops: list[str] = field(default_factory=list)  # why each start stopped, see STOPS
+    at_bound: dict[str, str] = field(default_factory=dict)  # parameter -> "lower" / "upper"
+    residual_rho: dict[str, float] = field(default_factory=dict)  # trial -> lag-1 autocorr.
+    n_eff: float = math.nan  # effective sample size of this fit's residuals
     start_sse: list[float] = field(default_factory=list)
     nfev: int = 0
     seconds: float = 0.0
@@ -68,6 +78,19 @@ class FitResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def n_converged(self) -> int:
+        """Starts that stopped on a convergence criterion (not the budget, not a failure)."""
+        return sum(1 for x in self.start_stops if x == "converged")
+
+    @property
+    def n_best_converged(self) -> int:
+        """Converged starts within ``SAME_OPTIMUM_RTOL`` of the best SSE."""
+        if not self.ok:
+            return 0
+        return sum(1 for sse, stop in zip(self.start_sse, self.start_stops)
+                   if stop == "converged" and sse <= self.sse * (1 + SAME_OPTIMUM_RTOL))
 
     @property
     def rmse(self) -> float:
@@ -99,6 +122,11 @@ class FitResult:
         d["sse"] = math.nan if d.get("sse") is None else d["sse"]
         d["start_sse"] = [math.inf if s is None else s for s in d.get("start_sse", [])]
         d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
+        if d.get("n_eff", 0.0) is None:
+            d["n_eff"] = math.nan
+        if "residual_rho" in d and isinstance(d["residual_rho"], dict):
+            d["residual_rho"] = {k: math.nan if v is None else v
+                                 for k, v in d["residual_rho"].items()}
         return cls(**d)
 
 
@@ -221,6 +249,7 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     pts = start_points(problem, starts, cseed)
     best: Optional[tuple[float, lmfit.minimizer.MinimizerResult]] = None
     start_sse: list[float] = []
+    stops: list[str] = []
     reasons: list[str] = []
     nfev = 0
     rejected = 0
@@ -236,6 +265,7 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
             reasons.append(str(exc))
             if not getattr(exc, "infeasible", False):  # a law's invalid value or exception
                 start_sse.append(math.inf)
+                stops.append("failed")
                 continue
             rejected += 1
             first_rejection = first_rejection or str(exc)
@@ -246,6 +276,7 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         if not problem.free:
             sse = float(r0 @ r0)
             start_sse.append(sse)
+            stops.append("converged")  # nothing to optimise
             best = (sse, None)  # type: ignore[assignment]
             break
         mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
@@ -255,6 +286,7 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
             reasons.append(str(exc))
             start_sse.append(math.inf)
+            stops.append("failed")
             continue
         nfev += obj.nfev
         xb = obj.vector(res.params)
@@ -262,9 +294,11 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         if err:
             reasons.append(err)
             start_sse.append(math.inf)
+            stops.append("failed")
             continue
         sse = float(r @ r)
         start_sse.append(sse)
+        stops.append(_stop_reason(res))
         if best is None or sse < best[0]:
             best = (sse, res)
     seconds = time.perf_counter() - t0
@@ -275,15 +309,18 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         return FitResult(comb.name, comb.key, "failed", message=reason, free=problem.names,
                          n_points=problem.n_points, k=len(problem.free),
                          n_starts=len(start_sse), n_rejected=rejected, start_sse=start_sse,
-                         nfev=nfev, seconds=seconds)
+                         start_stops=stops, nfev=nfev, seconds=seconds)
     sse, res = best
+    at_bound: dict[str, str] = {}
     if res is None:
         xb = problem.x0
         stderr: dict[str, Optional[float]] = {}
         correlated: list[tuple[str, str, float]] = []
     else:
         xb = obj_vector(problem, res.params)
-        stderr, correlated = _uncertainties(problem, res)
+        at_bound = bound_hits(problem, xb)
+        stderr, correlated = _uncertainties(problem, xb, sse, at_bound)
+    rho, n_eff = residual_structure(problem, xb)
     n_best = sum(1 for s in start_sse if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
     message = ""
     if rejected:
@@ -293,28 +330,90 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
         comb.name, comb.key, "ok", message=message, values=problem.values(xb), free=problem.names,
         stderr=stderr, correlated=correlated, sse=sse, n_points=problem.n_points,
         k=len(problem.free), n_starts=len(start_sse), n_best=n_best, n_rejected=rejected,
-        start_sse=start_sse, nfev=nfev, seconds=seconds,
+        start_sse=start_sse, start_stops=stops, at_bound=at_bound, residual_rho=rho,
+        n_eff=n_eff, nfev=nfev, seconds=seconds,
     )
+
+
+def residual_structure(problem: FitProblem, x: np.ndarray) -> tuple[dict[str, float], float]:
+    """Lag-1 autocorrelation of each trial's residuals at x and the effective sample size
+    Σ n_i (1 − ρ_i)/(1 + ρ_i) (:func:`musclebench.fit.criteria.effective_size`)."""
+    r, err = problem.safe_residuals(x)
+    if err:
+        return {}, math.nan
+    rho: dict[str, float] = {}
+    n_eff = 0.0
+    for i, trial in enumerate(problem.trials):
+        e = r[problem.offsets[i]:problem.offsets[i + 1]]
+        rho[trial.label] = criteria.lag1_autocorrelation(e)
+        n_eff += criteria.effective_size(e.size, rho[trial.label])
+    return rho, n_eff
+
+
+def _stop_reason(res) -> str:
+    """``converged`` if SciPy's least_squares stopped on ftol, xtol or gtol (status 1-4);
+    ``budget`` if the evaluation budget ran out (status 0, or lmfit aborted at max_nfev)."""
+    if getattr(res, "aborted", False):
+        return "budget"
+    status = getattr(res, "status", 0)
+    return "converged" if status in (1, 2, 3, 4) else "budget" if status == 0 else "failed"
+
+
+def bound_hits(problem: FitProblem, x: np.ndarray) -> dict[str, str]:
+    """Free parameters (switching times included) within ``BOUND_RTOL`` of the bound range
+    from a bound: ``{name: "lower" | "upper"}``."""
+    out: dict[str, str] = {}
+    for name, v, lo, hi in zip(problem.names, x, problem.lower, problem.upper):
+        tol = BOUND_RTOL * (hi - lo) if math.isfinite(hi - lo) else BOUND_RTOL * max(abs(v), 1.0)
+        if v - lo <= tol:
+            out[name] = "lower"
+        elif hi - v <= tol:
+            out[name] = "upper"
+    return out
 
 
 def obj_vector(problem: FitProblem, params: lmfit.Parameters) -> np.ndarray:
     return np.array([params[lmfit_name(n)].value for n in problem.names])
 
 
-def _uncertainties(problem: FitProblem, res) -> tuple[dict[str, Optional[float]],
-                                                       list[tuple[str, str, float]]]:
-    stderr: dict[str, Optional[float]] = {}
+def _uncertainties(problem: FitProblem, x: np.ndarray, sse: float, at_bound: dict[str, str]
+                   ) -> tuple[dict[str, Optional[float]], list[tuple[str, str, float]]]:
+    """Standard errors and strong correlations at the optimum x, from the Jacobian.
+
+    cov = s² (JᵀJ)⁻¹ with s² = SSE/(N − k), over the parameters *not* at a bound (a parameter
+    at a bound is held there: its standard error is ``None`` and it is named in ``at_bound``,
+    so that the others keep theirs). ``None`` also for a singular information matrix.
+    """
+    names = problem.names
+    stderr: dict[str, Optional[float]] = {n: None for n in names}
     correlated: list[tuple[str, str, float]] = []
-    for n in problem.names:
-        p = res.params[lmfit_name(n)]
-        stderr[n] = float(p.stderr) if p.stderr is not None and math.isfinite(p.stderr) else None
-    seen = set()
-    for n in problem.names:
-        p = res.params[lmfit_name(n)]
-        for other_key, c in (p.correl or {}).items():
-            other = problem.names[[lmfit_name(m) for m in problem.names].index(other_key)]
-            pair = tuple(sorted((n, other)))
-            if abs(c) >= CORRELATION_FLAG and pair not in seen:
-                seen.add(pair)
-                correlated.append((pair[0], pair[1], float(c)))
+    inner = [j for j, n in enumerate(names) if n not in at_bound]
+    dof = problem.n_points - len(names)
+    if not inner or dof <= 0:
+        return stderr, correlated
+    r0, err = problem.safe_residuals(x)
+    if err:
+        return stderr, correlated
+    J = problem.jacobian(x, r0)[:, inner]
+    scale = np.sqrt(np.sum(J * J, axis=0))
+    if not np.all(scale > 0):
+        return stderr, correlated
+    Js = J / scale
+    try:
+        cov = np.linalg.inv(Js.T @ Js) * (sse / dof)
+    except np.linalg.LinAlgError:
+        return stderr, correlated
+    d = np.diag(cov)
+    if not np.all(np.isfinite(d)) or np.any(d <= 0):
+        return stderr, correlated
+    se = np.sqrt(d)
+    for a, j in enumerate(inner):
+        stderr[names[j]] = float(se[a] / scale[a])
+    corr = cov / np.outer(se, se)
+    for a in range(len(inner)):
+        for b in range(a + 1, len(inner)):
+            c = float(corr[a, b])
+            if abs(c) >= CORRELATION_FLAG:
+                pair = sorted((names[inner[a]], names[inner[b]]))
+                correlated.append((pair[0], pair[1], c))
     return stderr, correlated

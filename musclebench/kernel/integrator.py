@@ -28,7 +28,7 @@ from numba import types as nt
 from .jit import array_ptr, njit
 from .status import (
     ILL_POSED, INFO_L, INFO_Q, INFO_RHS, INFO_SIZE, INFO_STEPS, INFO_STIFF_STEPS, INFO_T,
-    INFO_VALUE, NO_EQUILIBRIUM, OK, STEP_BUDGET, STEP_FAILURE,
+    INFO_VALUE, OK, STEP_BUDGET, STEP_FAILURE,
 )
 
 _ARR = nt.float64[::1]
@@ -373,7 +373,6 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
     err = np.empty(ny)
     k0 = np.empty(ny)
     st = rhs(array_ptr(y), sigma, lmtc, pp, 0.0, array_ptr(k0), rp)
-    v = res[0]
     bad = res[1]
     info[INFO_RHS] += 1
     if st != OK:

@@ -80,7 +80,9 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
     prov = provenance(ranking.settings.to_dict())
     lines = [f"# musclebench comparison: {dataset.name}", ""]
     if getattr(dataset, "synthetic", False):
-        lines += ["*The dataset is synthetic (simulated by musclebench).*", ""]
+        provenance_text = str(getattr(getattr(dataset, "metadata", None), "provenance", "") or "")
+        by = " (simulated by musclebench)" if "musclebench" in provenance_text.lower() else ""
+        lines += [f"*The dataset is synthetic{by}.*", ""]
     lines += [
         f"- dataset sha256: `{ranking.dataset_hash}`",
         f"- trials: {len(dataset.trials)}, points: {dataset.n_points}",
@@ -90,17 +92,30 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
         f"- settings: `{ranking.settings.to_dict()}`",
         f"- objective: {OBJECTIVE}",
         "",
+        "## Verdict",
+        "",
+    ]
+    lines += [f"- {s}" for s in ranking.verdict().sentences()] or ["- no combination was fitted"]
+    lines += [
+        "",
         "## Ranking (by AIC)",
         "",
-        "| rank | combination | status | k | RMSE [N] | AIC | ΔAIC | weight | AICc | BIC | starts at best |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "ΔAIC_eff and weight_eff count the likelihood for the effective number of independent "
+        "residuals (docs/fitting.md); \"converged\" counts the starts at the best SSE that "
+        "stopped on a convergence criterion, not on the evaluation budget.",
+        "",
+        "| rank | combination | status | k | RMSE [N] | AIC | ΔAIC | weight | ΔAIC_eff | "
+        "weight_eff | BIC | starts at best | converged | at a bound |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in ranking.rows:
         lines.append(
             f"| {_f(r['rank'])} | {r['combination']} | {r['status']} | {_f(r['k'])} | "
             f"{_f(r['rmse_N'])} | {_f(r['aic'], '.1f')} | {_f(r['delta_aic'], '.1f')} | "
-            f"{_f(r['akaike_weight'], '.3g')} | {_f(r['aicc'], '.1f')} | {_f(r['bic'], '.1f')} | "
-            f"{_f(r['starts_at_best'])} |"
+            f"{_f(r['akaike_weight'], '.3g')} | {_f(r['delta_aic_eff'], '.1f')} | "
+            f"{_f(r['weight_eff'], '.3g')} | {_f(r['bic'], '.1f')} | "
+            f"{_f(r['starts_at_best'])} | {_f(r['converged_at_best'])} | "
+            f"{_f(r['at_bound']) if r['at_bound'] else ''} |"
         )
     failed = [r for r in ranking.rows if r["status"] != "ok"]
     if failed:
@@ -118,7 +133,18 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
             lines += [f"![{res.combination}](figures/{fig_names[res.combination]})", ""]
         lines += ["| parameter | value | std. error |", "|---|---|---|"]
         for n in res.free:
-            lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {_f(res.stderr.get(n), '.3g')} |")
+            se = (f"at its {res.at_bound[n]} bound" if n in res.at_bound
+                  else _f(res.stderr.get(n), '.3g'))
+            lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {se} |")
+        stops = {s: res.start_stops.count(s) for s in ("converged", "budget", "failed")
+                 if s in res.start_stops}
+        if res.start_sse:
+            waterfall = ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))
+            lines += ["", f"Starts: {res.n_starts} ("
+                      + ", ".join(f"{v} {k}" for k, v in stops.items())
+                      + (f"; {res.n_rejected} start points could not be simulated"
+                         if res.n_rejected else "")
+                      + f"); sorted final SSE: {waterfall}"]
         if res.correlated:
             lines += ["", "Poorly identifiable (|correlation| ≥ 0.95): " + "; ".join(
                 f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]

@@ -1,0 +1,89 @@
+"""The verdict of a ranking: which sub-model of each role the data favour, and how strongly.
+
+For each role (activation, eccentric, series) the Akaike weights of the combinations are summed
+per sub-model: the weight of the evidence that the sub-model belongs to the best combination
+(Burnham & Anderson 2002, §4.2). The verdict uses the weights of the criterion corrected for
+autocorrelated residuals (``weight_eff``, docs/fitting.md); the naive sums are given beside
+them. A role is *decided* when one sub-model holds at least ``DECIDED`` of the summed weight;
+otherwise the verdict says that the data cannot decide, and between which.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+ROLES = ("activation", "eccentric", "series")
+#: Summed corrected Akaike weight at which a role counts as decided.
+DECIDED = 0.95
+
+
+@dataclass
+class RoleVerdict:
+    """The evidence for the sub-models of one role."""
+
+    role: str
+    weights: dict[str, float]        # sub-model -> summed corrected Akaike weight
+    naive_weights: dict[str, float]  # sub-model -> summed naive Akaike weight
+    favoured: str                    # the sub-model with the largest corrected weight
+    decided: bool
+
+    def sentence(self) -> str:
+        w = self.weights[self.favoured]
+        naive = self.naive_weights.get(self.favoured, 0.0)
+        if len(self.weights) == 1:
+            return f"{self.role}: only {self.favoured} was compared"
+        if self.decided:
+            return (f"{self.role}: {self.favoured} is favoured (summed corrected Akaike weight "
+                    f"{w:.3g}; naive {naive:.3g})")
+        ranked = sorted(self.weights.items(), key=lambda kv: -kv[1])
+        listed = ", ".join(f"{n} ({v:.2g})" for n, v in ranked if v >= 0.01) or ranked[0][0]
+        return (f"{self.role}: the data cannot decide between {listed} (summed corrected "
+                f"Akaike weights; none reaches {DECIDED})")
+
+
+@dataclass
+class Verdict:
+    """Per-role verdicts of one ranking and the basis they rest on."""
+
+    roles: list[RoleVerdict] = field(default_factory=list)
+    n_eff: float = math.nan
+    n: int = 0
+
+    def sentences(self) -> list[str]:
+        out = [r.sentence() for r in self.roles]
+        if self.roles:
+            out.append(f"evidence: AIC with the likelihood counted for N_eff = {self.n_eff:.0f} "
+                       f"effective of N = {self.n} points (residual autocorrelation); "
+                       "cross-validation and a bootstrap of the verdict are not computed")
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "basis": "summed Akaike weights of AIC_eff (residual autocorrelation corrected)",
+            "decided_at": DECIDED,
+            "n_eff": self.n_eff if math.isfinite(self.n_eff) else None,
+            "n": self.n,
+            "roles": {r.role: {"favoured": r.favoured, "decided": r.decided,
+                               "weights": r.weights, "naive_weights": r.naive_weights}
+                      for r in self.roles},
+            "sentences": self.sentences(),
+        }
+
+
+def verdict(rows: Sequence[dict[str, Any]]) -> Verdict:
+    """The verdict of ranking rows (:func:`musclebench.comparison.rank_rows`)."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    if not ok:
+        return Verdict()
+    out = Verdict(n_eff=ok[0]["n_eff"] if ok[0]["n_eff"] is not None else math.nan,
+                  n=int(ok[0]["n"]))
+    for role in ROLES:
+        w: dict[str, float] = {}
+        naive: dict[str, float] = {}
+        for r in ok:
+            w[r[role]] = w.get(r[role], 0.0) + float(r["weight_eff"])
+            naive[r[role]] = naive.get(r[role], 0.0) + float(r["akaike_weight"])
+        favoured = max(sorted(w), key=lambda n: w[n])
+        out.roles.append(RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED))
+    return out

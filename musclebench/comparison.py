@@ -116,6 +116,8 @@ class Ranking:
     settings: CompareSettings
     results: dict[str, FitResult]
     rows: list[dict[str, Any]] = field(default_factory=list)
+    #: leave-one-length-out cross-validation (:class:`musclebench.crossval.CVResult`), if run
+    cv: Any = None
 
     def __post_init__(self) -> None:
         if not self.rows:
@@ -135,7 +137,7 @@ class Ranking:
 
     def verdict(self) -> Verdict:
         """Which sub-model of each role the data favour (:mod:`musclebench.verdict`)."""
-        return verdict(self.rows)
+        return verdict(self.rows, self.cv.rows() if self.cv is not None else None)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -144,6 +146,7 @@ class Ranking:
             "provenance": provenance(self.settings.to_dict()),
             "verdict": self.verdict().to_dict(),
             "ranking": self.rows,
+            **({"cross_validation": self.cv.to_dict()} if self.cv is not None else {}),
             "fits": {n: r.to_dict() for n, r in self.results.items()},
         }
 

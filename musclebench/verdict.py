@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 ROLES = ("activation", "eccentric", "series")
 #: Summed corrected Akaike weight at which a role counts as decided.
@@ -49,13 +49,26 @@ class Verdict:
     roles: list[RoleVerdict] = field(default_factory=list)
     n_eff: float = math.nan
     n: int = 0
+    cv_best: Optional[str] = None     # the combination cross-validation ranks first
+    cv_agrees: dict[str, bool] = field(default_factory=dict)  # role -> CV best has favoured
 
     def sentences(self) -> list[str]:
         out = [r.sentence() for r in self.roles]
         if self.roles:
             out.append(f"evidence: AIC with the likelihood counted for N_eff = {self.n_eff:.0f} "
-                       f"effective of N = {self.n} points (residual autocorrelation); "
-                       "cross-validation and a bootstrap of the verdict are not computed")
+                       f"effective of N = {self.n} points (residual autocorrelation)")
+            if self.cv_best is None:
+                out.append("cross-validation not run (--cv); a bootstrap of the verdict is "
+                           "not computed")
+            else:
+                agree = [r for r, a in self.cv_agrees.items() if a]
+                differ = [r for r, a in self.cv_agrees.items() if not a]
+                s = f"leave-one-length-out cross-validation ranks {self.cv_best} first"
+                if differ:
+                    s += f": it disagrees with the weights on {', '.join(differ)}"
+                elif agree:
+                    s += ", in agreement with the weights on every role"
+                out.append(s + "; a bootstrap of the verdict is not computed")
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -64,6 +77,7 @@ class Verdict:
             "decided_at": DECIDED,
             "n_eff": self.n_eff if math.isfinite(self.n_eff) else None,
             "n": self.n,
+            "cv_best": self.cv_best,
             "roles": {r.role: {"favoured": r.favoured, "decided": r.decided,
                                "weights": r.weights, "naive_weights": r.naive_weights}
                       for r in self.roles},
@@ -71,8 +85,10 @@ class Verdict:
         }
 
 
-def verdict(rows: Sequence[dict[str, Any]]) -> Verdict:
-    """The verdict of ranking rows (:func:`musclebench.comparison.rank_rows`)."""
+def verdict(rows: Sequence[dict[str, Any]],
+            cv_rows: Optional[Sequence[dict[str, Any]]] = None) -> Verdict:
+    """The verdict of ranking rows (:func:`musclebench.comparison.rank_rows`), with the rows of
+    a cross-validation (:meth:`musclebench.crossval.CVResult.rows`) if one was run."""
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         return Verdict()
@@ -86,4 +102,9 @@ def verdict(rows: Sequence[dict[str, Any]]) -> Verdict:
             naive[r[role]] = naive.get(r[role], 0.0) + float(r["akaike_weight"])
         favoured = max(sorted(w), key=lambda n: w[n])
         out.roles.append(RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED))
+    if cv_rows and cv_rows[0].get("cv_rank"):
+        out.cv_best = cv_rows[0]["combination"]
+        parts = dict(zip(ROLES, out.cv_best.split("/")))
+        out.cv_agrees = {r.role: parts[r.role] == r.favoured for r in out.roles
+                         if len(r.weights) > 1}
     return out

@@ -52,6 +52,9 @@ def register(sub) -> None:
                    help="wall-clock limit per combination fit; a fit still running after S "
                         "seconds is stopped and reported as failed (default "
                         f"{DEFAULT_FIT_TIMEOUT:g}; 0: no limit)")
+    p.add_argument("--cv", action="store_true",
+                   help="also rank by leave-one-length-out cross-validation (one fit per "
+                        "combination and trial; docs/fitting.md)")
     p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
@@ -115,6 +118,16 @@ def run(args) -> int:
         progress=Progress(len(combos)), fit_timeout=args.fit_timeout or None,
         scheduler_timeout=args.scheduler_timeout, isolate=True,
     )
+    if args.cv:
+        from ..crossval import cross_validate
+
+        print(f"musclebench: cross-validation: {len(combos) * len(dataset.trials)} fits "
+              f"({len(combos)} combinations x {len(dataset.trials)} held-out trials)",
+              file=sys.stderr)
+        ranking.cv = cross_validate(dataset, combos, ranking.settings, jobs=jobs,
+                                    scheduler=args.scheduler,
+                                    progress=Progress(len(combos) * len(dataset.trials)),
+                                    fit_timeout=args.fit_timeout or None, isolate=True)
     if args.output:
         from ..report.compare_report import write_compare_outputs
 
@@ -132,6 +145,10 @@ def run(args) -> int:
         for sentence in ranking.verdict().sentences():
             emit(f"verdict: {printable(sentence)}\n")
         emit(format_table(ranking.rows, cols, floatfmt=".5g"))
+        if ranking.cv is not None:
+            emit("leave-one-length-out cross-validation (ranked by held-out RMSE):\n")
+            emit(format_table(ranking.cv.rows(), ["cv_rank", "combination", "cv_rmse_N",
+                                                  "worst_fold", "failed_folds"], floatfmt=".5g"))
         bounds = [r for r in ranking.rows if r.get("at_bound")]
         for row in bounds:
             emit(f"at a bound: {row['combination']}: {row['at_bound']}\n")

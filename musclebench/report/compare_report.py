@@ -40,6 +40,8 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
     out = Path(output)
     ranking.to_csv(out / "ranking.csv")
     ranking.to_json(out / "ranking.json")
+    if ranking.cv is not None:
+        atomic_write(out / "cv.csv", format_csv(ranking.cv.rows(), CV_COLUMNS))
     atomic_write(out / "parameters.csv", format_csv(
         ranking.parameter_rows(), ["combination", "parameter", "value", "stderr", "fitted"]))
     figs = out / "figures"
@@ -65,6 +67,10 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
     report = out / "report.md"
     atomic_write(report, render_markdown(ranking, dataset, fig_names))
     return report
+
+
+CV_COLUMNS = ("cv_rank", "combination", "cv_rmse_N", "folds", "failed_folds", "worst_fold",
+              "message")
 
 
 def _f(v, fmt=".4g") -> str:
@@ -117,6 +123,15 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
             f"{_f(r['starts_at_best'])} | {_f(r['converged_at_best'])} | "
             f"{_f(r['at_bound']) if r['at_bound'] else ''} |"
         )
+    if ranking.cv is not None:
+        lines += ["", "## Leave-one-length-out cross-validation", "",
+                  "Each combination fitted without one trial, then predicting it (only the "
+                  "held-out trial's switching times fitted); ranked by the held-out RMSE.", "",
+                  "| CV rank | combination | held-out RMSE [N] | worst held-out trial | "
+                  "failed folds |", "|---|---|---|---|---|"]
+        for r in ranking.cv.rows():
+            lines.append(f"| {_f(r['cv_rank'])} | {r['combination']} | {_f(r['cv_rmse_N'])} | "
+                         f"{_f(r['worst_fold'])} | {r['failed_folds']} |")
     failed = [r for r in ranking.rows if r["status"] != "ok"]
     if failed:
         lines += ["", "## Failed combinations", ""]

@@ -1,0 +1,153 @@
+"""Leave-one-length-out cross-validation of sub-model combinations.
+
+For each combination and each trial (one MTC length): fit the combination to all the other
+trials with the comparison's settings, then predict the held-out trial with the model
+parameters of that fit — only the held-out trial's own switching times are fitted, since they
+are properties of that recording, not of the muscle — and record its prediction error. A
+combination's score is the mean over folds of the held-out mean squared error (every length
+weighs the same, as with the default trial weighting), reported as ``cv_rmse_N``; the
+combinations are ranked by it. Unlike AIC it needs no error model and no count of effective
+observations: a combination that fits the seen lengths by flexibility rather than physics
+predicts the unseen one badly.
+
+Cost: n_trials fits per combination (run in parallel by the same executors as ``compare``).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable, Optional, Sequence
+
+from .comparison import CompareSettings, fit_combination
+from .errors import FitError, MusclebenchError
+from .executors import run_tasks
+from .fit.optimise import fit_problem
+from .fit.problem import FitProblem
+from .model.combination import Combination
+
+__all__ = ["FoldResult", "CVResult", "cv_fold", "cross_validate"]
+
+
+@dataclass
+class FoldResult:
+    """One fold: ``combination`` fitted without trial ``held_out``, then predicting it."""
+
+    combination: str
+    held_out: str
+    status: str  # "ok" or "failed"
+    message: str = ""
+    train_sse: float = math.nan
+    test_sse: float = math.nan
+    test_points: int = 0
+    seconds: float = 0.0
+
+    @property
+    def test_mse(self) -> float:
+        return self.test_sse / self.test_points if self.status == "ok" else math.nan
+
+
+@dataclass
+class CVResult:
+    """Cross-validation of several combinations on one dataset."""
+
+    dataset_name: str
+    folds: dict[str, list[FoldResult]] = field(default_factory=dict)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per combination, best (lowest ``cv_rmse_N``) first; a combination with a
+        failed fold has no score and comes last."""
+        rows = []
+        for name, folds in self.folds.items():
+            ok = all(f.status == "ok" for f in folds)
+            mse = sum(f.test_mse for f in folds) / len(folds) if ok and folds else math.nan
+            rows.append({
+                "combination": name,
+                "cv_rmse_N": math.sqrt(mse) if ok else None,
+                "folds": len(folds),
+                "failed_folds": sum(f.status != "ok" for f in folds),
+                "worst_fold": (max(folds, key=lambda f: f.test_mse).held_out if ok and folds
+                               else None),
+                "message": "; ".join(f"{f.held_out}: {f.message}" for f in folds
+                                     if f.status != "ok"),
+            })
+        rows.sort(key=lambda r: (r["cv_rmse_N"] is None, r["cv_rmse_N"] or 0.0,
+                                 r["combination"]))
+        for i, r in enumerate(rows):
+            r["cv_rank"] = i + 1 if r["cv_rmse_N"] is not None else None
+        return rows
+
+    @property
+    def best(self) -> Optional[str]:
+        rows = self.rows()
+        return rows[0]["combination"] if rows and rows[0]["cv_rank"] else None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"analysis": "leave-one-length-out cross-validation",
+                "dataset": self.dataset_name, "ranking": self.rows(),
+                "folds": {n: [asdict(f) for f in fs] for n, fs in self.folds.items()}}
+
+
+def cv_fold(dataset, combination: Combination, held_out: str,
+            settings: CompareSettings) -> FoldResult:
+    """Fit ``combination`` to every trial but ``held_out``; predict ``held_out``."""
+    t0 = time.perf_counter()
+    out = _fold(dataset, combination, held_out, settings)
+    out.seconds = time.perf_counter() - t0
+    return out
+
+
+def _fold(dataset, combination: Combination, held_out: str,
+          settings: CompareSettings) -> FoldResult:
+    ids = [t.id for t in dataset.trials]
+    train = dataset.subset([i for i in ids if i != held_out])
+    test = dataset.subset([held_out])
+    res = fit_combination(train, combination, settings)
+    if not res.ok:
+        return FoldResult(combination.name, held_out, "failed", f"training fit: {res.message}")
+    specs = combination.specs()
+    model = {n: v for n, v in res.values.items() if n in specs}
+    try:
+        problem = FitProblem(test, combination, fit=[], fix=model,
+                             switching=settings.switching, window=settings.window,
+                             weighting="point")
+        pred = fit_problem(problem, starts=1, seed=settings.seed, max_nfev=settings.max_nfev)
+    except MusclebenchError as exc:
+        return FoldResult(combination.name, held_out, "failed", f"prediction: {exc}",
+                          train_sse=res.sse)
+    if not pred.ok:
+        return FoldResult(combination.name, held_out, "failed",
+                          f"prediction: {pred.message}", train_sse=res.sse)
+    return FoldResult(combination.name, held_out, "ok", train_sse=res.sse,
+                      test_sse=pred.sse, test_points=pred.n_points)
+
+
+def cross_validate(dataset, combos: Sequence[Combination], settings: CompareSettings,
+                   jobs: int = 1, scheduler: Optional[str] = None,
+                   progress: Optional[Callable[[int, int, FoldResult], None]] = None,
+                   fit_timeout: Optional[float] = None, isolate: bool = False) -> CVResult:
+    """Leave-one-length-out cross-validation of ``combos`` (module docstring).
+
+    Folds run as independent tasks on the executors of :func:`musclebench.comparison.compare`
+    (results do not depend on ``jobs``); a fold whose worker is lost fails with the reason.
+    """
+    if len(dataset.trials) < 2:
+        raise FitError("cross-validation needs at least two trials")
+    tasks = [(cv_fold, (dataset, c, t.id, settings)) for c in combos for t in dataset.trials]
+    keys = [(c.name, t.id) for c in combos for t in dataset.trials]
+    count = [0]
+
+    def done(i: int, r: FoldResult) -> None:
+        count[0] += 1
+        if progress:
+            progress(count[0], len(tasks), r)
+
+    def lost(i: int, reason: str) -> FoldResult:
+        return FoldResult(keys[i][0], keys[i][1], "failed", reason)
+
+    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+                        timeout=fit_timeout, isolate=isolate)
+    out = CVResult(dataset.name)
+    for (name, _), r in zip(keys, results):
+        out.folds.setdefault(name, []).append(r)
+    return out

@@ -59,15 +59,20 @@ class CompareSettings:
         return d
 
 
+def problem_for(dataset, combination: Combination, settings: CompareSettings) -> FitProblem:
+    """The fit problem a comparison with ``settings`` solves for ``combination``."""
+    return FitProblem(
+        dataset, combination,
+        fit=[n for n in settings.fit if n in combination.specs()] if settings.fit else None,
+        fix={k: v for k, v in settings.fix if k in combination.specs()},
+        switching=settings.switching, window=settings.window, weighting=settings.weighting,
+    )
+
+
 def fit_combination(dataset, combination: Combination, settings: CompareSettings) -> FitResult:
     """Fit one combination; every failure becomes a ``failed`` result with its reason."""
     try:
-        problem = FitProblem(
-            dataset, combination,
-            fit=[n for n in settings.fit if n in combination.specs()] if settings.fit else None,
-            fix={k: v for k, v in settings.fix if k in combination.specs()},
-            switching=settings.switching, window=settings.window, weighting=settings.weighting,
-        )
+        problem = problem_for(dataset, combination, settings)
         res = fit_problem(problem, starts=settings.starts, seed=settings.seed,
                           max_nfev=settings.max_nfev)
         if not res.ok and "law code raised" in res.message:  # name where the code came from
@@ -118,6 +123,8 @@ class Ranking:
     rows: list[dict[str, Any]] = field(default_factory=list)
     #: leave-one-length-out cross-validation (:class:`musclebench.crossval.CVResult`), if run
     cv: Any = None
+    #: residual block bootstrap of the verdict (:class:`musclebench.bootstrap.BootstrapResult`)
+    bootstrap: Any = None
 
     def __post_init__(self) -> None:
         if not self.rows:
@@ -137,7 +144,8 @@ class Ranking:
 
     def verdict(self) -> Verdict:
         """Which sub-model of each role the data favour (:mod:`musclebench.verdict`)."""
-        return verdict(self.rows, self.cv.rows() if self.cv is not None else None)
+        return verdict(self.rows, self.cv.rows() if self.cv is not None else None,
+                       self.bootstrap)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -147,6 +155,7 @@ class Ranking:
             "verdict": self.verdict().to_dict(),
             "ranking": self.rows,
             **({"cross_validation": self.cv.to_dict()} if self.cv is not None else {}),
+            **({"bootstrap": self.bootstrap.to_dict()} if self.bootstrap is not None else {}),
             "fits": {n: r.to_dict() for n, r in self.results.items()},
         }
 

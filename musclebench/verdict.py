@@ -27,19 +27,29 @@ class RoleVerdict:
     naive_weights: dict[str, float]  # sub-model -> summed naive Akaike weight
     favoured: str                    # the sub-model with the largest corrected weight
     decided: bool
+    bootstrap: dict[str, float] = field(default_factory=dict)  # sub-model -> win frequency
+    replicates: int = 0
 
     def sentence(self) -> str:
         w = self.weights[self.favoured]
         naive = self.naive_weights.get(self.favoured, 0.0)
         if len(self.weights) == 1:
             return f"{self.role}: only {self.favoured} was compared"
+        boot = ""
+        if self.replicates:
+            freq = ", ".join(f"{n} {v:.2f}" for n, v in self.bootstrap.items())
+            boot = f"; bootstrap wins in {self.replicates} replicates: {freq or 'none'}"
         if self.decided:
             return (f"{self.role}: {self.favoured} is favoured (summed corrected Akaike weight "
-                    f"{w:.3g}; naive {naive:.3g})")
+                    f"{w:.3g}; naive {naive:.3g}{boot})")
         ranked = sorted(self.weights.items(), key=lambda kv: -kv[1])
         listed = ", ".join(f"{n} ({v:.2g})" for n, v in ranked if v >= 0.01) or ranked[0][0]
+        why = f"none reaches {DECIDED}"
+        if w >= DECIDED:  # decided by the weights, overturned by the bootstrap
+            why = f"{self.favoured} holds {w:.3g} of the weight but wins fewer than {DECIDED} " \
+                  "of the bootstrap replicates"
         return (f"{self.role}: the data cannot decide between {listed} (summed corrected "
-                f"Akaike weights; none reaches {DECIDED})")
+                f"Akaike weights; {why}{boot})")
 
 
 @dataclass
@@ -51,6 +61,7 @@ class Verdict:
     n: int = 0
     cv_best: Optional[str] = None     # the combination cross-validation ranks first
     cv_agrees: dict[str, bool] = field(default_factory=dict)  # role -> CV best has favoured
+    replicates: int = 0               # bootstrap replicates (0: not run)
 
     def sentences(self) -> list[str]:
         out = [r.sentence() for r in self.roles]
@@ -58,8 +69,7 @@ class Verdict:
             out.append(f"evidence: AIC with the likelihood counted for N_eff = {self.n_eff:.0f} "
                        f"effective of N = {self.n} points (residual autocorrelation)")
             if self.cv_best is None:
-                out.append("cross-validation not run (--cv); a bootstrap of the verdict is "
-                           "not computed")
+                out.append("cross-validation not run (--cv)")
             else:
                 agree = [r for r, a in self.cv_agrees.items() if a]
                 differ = [r for r, a in self.cv_agrees.items() if not a]
@@ -68,7 +78,9 @@ class Verdict:
                     s += f": it disagrees with the weights on {', '.join(differ)}"
                 elif agree:
                     s += ", in agreement with the weights on every role"
-                out.append(s + "; a bootstrap of the verdict is not computed")
+                out.append(s)
+            if self.replicates == 0:
+                out.append("bootstrap of the verdict not run (--bootstrap N)")
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -79,16 +91,20 @@ class Verdict:
             "n": self.n,
             "cv_best": self.cv_best,
             "roles": {r.role: {"favoured": r.favoured, "decided": r.decided,
-                               "weights": r.weights, "naive_weights": r.naive_weights}
+                               "weights": r.weights, "naive_weights": r.naive_weights,
+                               "bootstrap": r.bootstrap or None}
                       for r in self.roles},
             "sentences": self.sentences(),
         }
 
 
 def verdict(rows: Sequence[dict[str, Any]],
-            cv_rows: Optional[Sequence[dict[str, Any]]] = None) -> Verdict:
+            cv_rows: Optional[Sequence[dict[str, Any]]] = None, boot: Any = None) -> Verdict:
     """The verdict of ranking rows (:func:`musclebench.comparison.rank_rows`), with the rows of
-    a cross-validation (:meth:`musclebench.crossval.CVResult.rows`) if one was run."""
+    a cross-validation (:meth:`musclebench.crossval.CVResult.rows`) and a bootstrap
+    (:class:`musclebench.bootstrap.BootstrapResult`) if they were run. With a bootstrap a role
+    is decided only if its favoured sub-model also wins at least ``DECIDED`` of the
+    replicates."""
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         return Verdict()
@@ -101,7 +117,13 @@ def verdict(rows: Sequence[dict[str, Any]],
             w[r[role]] = w.get(r[role], 0.0) + float(r["weight_eff"])
             naive[r[role]] = naive.get(r[role], 0.0) + float(r["akaike_weight"])
         favoured = max(sorted(w), key=lambda n: w[n])
-        out.roles.append(RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED))
+        rv = RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED)
+        if boot is not None and boot.n:
+            rv.bootstrap = boot.frequencies(role)
+            rv.replicates = boot.n
+            out.replicates = boot.n
+            rv.decided = rv.decided and rv.bootstrap.get(favoured, 0.0) >= DECIDED
+        out.roles.append(rv)
     if cv_rows and cv_rows[0].get("cv_rank"):
         out.cv_best = cv_rows[0]["combination"]
         parts = dict(zip(ROLES, out.cv_best.split("/")))

@@ -61,3 +61,54 @@ def test_cv_needs_two_trials(dataset):
     with pytest.raises(mb.errors.FitError, match="at least two trials"):
         cross_validate(dataset.subset(["a"]), [mb.combination(*TRUTH.split("/"))],
                        CompareSettings())
+
+
+def test_block_resample_keeps_blocks_and_values():
+    import numpy as np
+
+    from musclebench.bootstrap import _block_length, block_resample
+
+    e = np.arange(10.0)
+    rng = np.random.default_rng(0)
+    r = block_resample(e, rng, 10)  # one block: a rotation of the series
+    k = int(r[0])
+    assert r.tolist() == [(k + i) % 10 for i in range(10)]
+    r = block_resample(e, np.random.default_rng(1), 3)
+    assert r.size == 10 and set(r.tolist()) <= set(e.tolist())
+    # consecutive within a block (circularly), so lag-1 structure survives
+    assert sum((r[i + 1] - r[i]) % 10 == 1 for i in range(9)) >= 6
+    # block length: 2 (1 + rho)/(1 - rho) for AR(1) residuals, 1 for white noise
+    rng = np.random.default_rng(2)
+    white = rng.normal(size=2000)
+    assert _block_length(white) <= 3
+    ar = np.empty(2000)
+    ar[0] = 0.0
+    for t in range(1, 2000):
+        ar[t] = 0.9 * ar[t - 1] + rng.normal()
+    assert 25 <= _block_length(ar) <= 50  # 2 * 1.9 / 0.1 = 38
+
+
+def test_bootstrap_names_the_generating_activation_model(dataset):
+    from musclebench.bootstrap import bootstrap
+
+    combos = [mb.combination(*TRUTH.split("/")),
+              mb.combination("zajac", "haeufle2014", "haeufle2014")]
+    ranking = compare(dataset, combos=combos, starts=1, max_nfev=20, jobs=1)
+    boot = bootstrap(dataset, ranking, combos, n=3, seed=4, jobs=2)
+    assert boot.generating == TRUTH and set(boot.combinations) == {c.name for c in combos}
+    assert boot.winners == [TRUTH] * 3
+    assert boot.frequencies("activation") == {"hatze": 1.0}
+    ranking.bootstrap = boot
+    v = ranking.verdict()
+    act = v.roles[0]
+    assert act.decided and act.bootstrap == {"hatze": 1.0} and act.replicates == 3
+    assert "bootstrap wins in 3 replicates: hatze 1.00" in act.sentence()
+    # the replicates depend on the seed only (not on workers or on how many are drawn)
+    from musclebench.bootstrap import replicate_datasets
+
+    curves = [t.force * 0.0 + 1.0 for t in dataset.trials]
+    a = replicate_datasets(dataset, curves, 3, 4)
+    b = replicate_datasets(dataset, curves, 2, 4)
+    c = replicate_datasets(dataset, curves, 1, 5)
+    assert all((x.force == y.force).all() for x, y in zip(a[1].trials, b[1].trials))
+    assert not all((x.force == y.force).all() for x, y in zip(a[0].trials, c[0].trials))

@@ -153,4 +153,5 @@ def test_verdict_sums_weights_per_sub_model_and_says_when_undecided():
     assert ecc.weights == pytest.approx({"x": 0.62, "y": 0.38})
     assert "cannot decide between x (0.62), y (0.38)" in ecc.sentence()
     assert ser.sentence() == "series: only s1 was compared"
-    assert "N_eff = 50 effective of N = 500" in v.sentences()[-1]
+    assert any("N_eff = 50 effective of N = 500" in x for x in v.sentences())
+    assert "bootstrap of the verdict not run (--bootstrap N)" in v.sentences()

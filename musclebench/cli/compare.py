@@ -55,6 +55,9 @@ def register(sub) -> None:
     p.add_argument("--cv", action="store_true",
                    help="also rank by leave-one-length-out cross-validation (one fit per "
                         "combination and trial; docs/fitting.md)")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="also bootstrap the verdict: refit the leading combinations to N "
+                        "block-resampled replicates (docs/fitting.md)")
     p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
@@ -128,6 +131,16 @@ def run(args) -> int:
                                     scheduler=args.scheduler,
                                     progress=Progress(len(combos) * len(dataset.trials)),
                                     fit_timeout=args.fit_timeout or None, isolate=True)
+    if args.bootstrap:
+        from ..bootstrap import bootstrap, leading
+
+        n_fits = args.bootstrap * len(leading(ranking))
+        print(f"musclebench: bootstrap: {n_fits} fits ({args.bootstrap} replicates x "
+              f"{len(leading(ranking))} leading combinations)", file=sys.stderr)
+        ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
+                                      seed=args.seed, jobs=jobs, scheduler=args.scheduler,
+                                      progress=Progress(n_fits),
+                                      fit_timeout=args.fit_timeout or None, isolate=True)
     if args.output:
         from ..report.compare_report import write_compare_outputs
 
@@ -149,6 +162,10 @@ def run(args) -> int:
             emit("leave-one-length-out cross-validation (ranked by held-out RMSE):\n")
             emit(format_table(ranking.cv.rows(), ["cv_rank", "combination", "cv_rmse_N",
                                                   "worst_fold", "failed_folds"], floatfmt=".5g"))
+        if ranking.bootstrap is not None:
+            b = ranking.bootstrap
+            emit(f"bootstrap ({b.n} replicates of {b.generating}; winners by corrected AIC): "
+                 + "; ".join(f"{c} {v:.2f}" for c, v in b.frequencies().items()) + "\n")
         bounds = [r for r in ranking.rows if r.get("at_bound")]
         for row in bounds:
             emit(f"at a bound: {row['combination']}: {row['at_bound']}\n")

@@ -132,6 +132,18 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
         for r in ranking.cv.rows():
             lines.append(f"| {_f(r['cv_rank'])} | {r['combination']} | {_f(r['cv_rmse_N'])} | "
                          f"{_f(r['worst_fold'])} | {r['failed_folds']} |")
+    if ranking.bootstrap is not None:
+        b = ranking.bootstrap
+        lines += ["", "## Bootstrap of the verdict", "",
+                  f"{b.n} replicates: the curves of {b.generating} plus its residuals, "
+                  "resampled per trial in blocks that keep their autocorrelation; the leading "
+                  f"combinations ({', '.join(b.combinations)}) refitted to each; the winner by "
+                  f"corrected AIC. Failed replicates: {sum(w is None for w in b.winners)}.", "",
+                  "| role | win frequency |", "|---|---|"]
+        for role in ("combination", "activation", "eccentric", "series"):
+            freq = b.frequencies(None if role == "combination" else role)
+            lines.append(f"| {role} | " + ", ".join(f"{k} {v:.2f}" for k, v in freq.items())
+                         + " |")
     failed = [r for r in ranking.rows if r["status"] != "ok"]
     if failed:
         lines += ["", "## Failed combinations", ""]

@@ -1,0 +1,177 @@
+"""A bootstrap of the verdict: how often each sub-model wins on data like these.
+
+The best-fitting combination of a ranking (lowest SSE) is taken as the data-generating process:
+its model curves plus its residuals, resampled per trial in circular blocks so that their
+autocorrelation is kept, make each replicate dataset. The leading combinations are refitted to
+every replicate with the comparison's settings (each replicate has its own seed), the winner of
+each replicate is the combination with the lowest residual-corrected AIC (as in the ranking),
+and the frequencies with which each sub-model of each role wins are the bootstrap's answer: a
+verdict that a resample overturns often is not one to publish.
+
+Block length per trial: 2 (1 + ρ)/(1 − ρ) samples (twice the integrated autocorrelation time
+of an AR(1) process with the residuals' lag-1 autocorrelation ρ, clipped to [0, 0.99]), at
+least 1 and at most half the trial. Randomness: ``numpy.random.default_rng([seed, r])`` for
+replicate r, so results do not depend on the number of workers or on which replicates run.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+
+from .comparison import CompareSettings, Ranking, fit_combination, problem_for, rank_rows
+from .data.dataset import Dataset, Trial
+from .errors import FitError
+from .executors import run_tasks
+from .fit import criteria
+from .fit.optimise import FitResult
+from .model.combination import Combination
+
+__all__ = ["BootstrapResult", "block_resample", "replicate_datasets", "leading", "bootstrap"]
+
+ROLES = ("activation", "eccentric", "series")
+
+
+@dataclass
+class BootstrapResult:
+    """Winners of the bootstrap replicates."""
+
+    dataset_name: str
+    generating: str                  # the combination whose curves + residuals were resampled
+    combinations: list[str]          # the combinations refitted to every replicate
+    seed: int
+    winners: list[Optional[str]] = field(default_factory=list)  # per replicate (None: failed)
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return len(self.winners)
+
+    def frequencies(self, role: Optional[str] = None) -> dict[str, float]:
+        """Fraction of the successful replicates each combination (or, with ``role``, each
+        sub-model of that role) won."""
+        won = [w for w in self.winners if w is not None]
+        if not won:
+            return {}
+        keys = won if role is None else [w.split("/")[ROLES.index(role)] for w in won]
+        out: dict[str, float] = {}
+        for k in keys:
+            out[k] = out.get(k, 0.0) + 1.0 / len(won)
+        return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"analysis": "residual block bootstrap of the verdict",
+                "dataset": self.dataset_name, "generating": self.generating,
+                "combinations": self.combinations, "seed": self.seed, "replicates": self.n,
+                "failed_replicates": sum(w is None for w in self.winners),
+                "winners": self.winners,
+                "frequencies": {"combination": self.frequencies(),
+                                **{r: self.frequencies(r) for r in ROLES}},
+                "failures": self.failures}
+
+
+def block_resample(e: np.ndarray, rng: np.random.Generator, block: int) -> np.ndarray:
+    """Circular block bootstrap of the series ``e`` with blocks of ``block`` samples."""
+    n = e.size
+    starts = rng.integers(0, n, size=math.ceil(n / block))
+    idx = (starts[:, None] + np.arange(block)[None, :]).ravel()[:n] % n
+    return e[idx]
+
+
+def _block_length(e: np.ndarray) -> int:
+    rho = criteria.lag1_autocorrelation(e)
+    rho = 0.0 if not math.isfinite(rho) else min(max(rho, 0.0), 0.99)
+    return int(min(max(1, round(2 * (1 + rho) / (1 - rho))), max(1, e.size // 2)))
+
+
+def replicate_datasets(dataset, curves: Sequence[np.ndarray], n: int, seed: int
+                       ) -> list[Dataset]:
+    """``n`` replicates of ``dataset``: ``curves`` (one model force array per trial) plus the
+    block-resampled residuals data − curve."""
+    resid = [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves)]
+    blocks = [_block_length(e) for e in resid]
+    out = []
+    for r in range(n):
+        rng = np.random.default_rng([int(seed), r])
+        trials = tuple(Trial(t.id, t.l_mtc, np.array(t.time), c + block_resample(e, rng, b))
+                       for t, c, e, b in zip(dataset.trials, curves, resid, blocks))
+        out.append(Dataset(None, dataset.metadata, trials))
+    return out
+
+
+def leading(ranking: Ranking, top: int = 3) -> list[str]:
+    """The combinations a bootstrap refits: the ``top`` best by corrected AIC, plus the best
+    combination of every sub-model of every role that is not among them (so that each
+    alternative can win a replicate)."""
+    ok = sorted((r for r in ranking.rows if r["status"] == "ok"),
+                key=lambda r: (r["aic_eff"] if r["aic_eff"] is not None else math.inf,
+                               r["combination"]))
+    chosen = [r["combination"] for r in ok[:top]]
+    for role in ROLES:
+        seen = {c.split("/")[ROLES.index(role)] for c in chosen}
+        for r in ok:
+            if r[role] not in seen:
+                chosen.append(r["combination"])
+                seen.add(r[role])
+    return chosen
+
+
+def _winner(results: Sequence[FitResult]) -> Optional[str]:
+    rows = [r for r in rank_rows(list(results)) if r["status"] == "ok"]
+    if not rows:
+        return None
+    return min(rows, key=lambda r: (r["aic_eff"] if r["aic_eff"] is not None else r["aic"],
+                                    r["combination"]))["combination"]
+
+
+def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int = 50,
+              seed: int = 0, top: int = 3, jobs: int = 1, scheduler: Optional[str] = None,
+              progress: Optional[Callable[[int, int, Any], None]] = None,
+              fit_timeout: Optional[float] = None, isolate: bool = False) -> BootstrapResult:
+    """Bootstrap the verdict of ``ranking`` (module docstring) with ``n`` replicates.
+
+    ``combos`` are the combinations of the ranking (their objects); the leading ones
+    (:func:`leading`) are refitted to every replicate, each fit a task on the comparison's
+    executors.
+    """
+    if n < 1:
+        raise FitError(f"--bootstrap must be at least 1, got {n}")
+    ok = [r for r in ranking.results.values() if r.ok]
+    if not ok:
+        raise FitError("bootstrap: no combination was fitted")
+    gen = min(ok, key=lambda r: (r.sse, r.combination))
+    by_name = {c.name: c for c in combos}
+    problem = problem_for(dataset, by_name[gen.combination], ranking.settings)
+    x = np.array([gen.values[k] for k in problem.names])
+    curves = problem.forward.forces(x)
+    names = [c for c in leading(ranking, top) if c in by_name]
+    reps = replicate_datasets(dataset, curves, n, seed)
+    tasks, keys = [], []
+    for r, ds in enumerate(reps):
+        settings = replace(ranking.settings, seed=int(ranking.settings.seed) + 7919 * (r + 1))
+        for name in names:
+            tasks.append((fit_combination, (ds, by_name[name], settings)))
+            keys.append((r, name))
+    count = [0]
+
+    def done(i: int, res: FitResult) -> None:
+        count[0] += 1
+        if progress:
+            progress(count[0], len(tasks), res)
+
+    def lost(i: int, reason: str) -> FitResult:
+        c = by_name[keys[i][1]]
+        return FitResult(c.name, c.key, "failed", message=reason)
+
+    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+                        timeout=fit_timeout, isolate=isolate)
+    out = BootstrapResult(dataset.name, gen.combination, names, int(seed))
+    per_rep: list[list[FitResult]] = [[] for _ in reps]
+    for (r, _), res in zip(keys, results):
+        per_rep[r].append(res)
+        if not res.ok:
+            out.failures.append(f"replicate {r}: {res.message}")
+    out.winners = [_winner(rs) for rs in per_rep]
+    return out

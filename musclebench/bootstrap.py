@@ -21,7 +21,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .comparison import CompareSettings, Ranking, fit_combination, problem_for, rank_rows
+from .comparison import Ranking, fit_combination, problem_for, rank_rows
 from .data.dataset import Dataset, Trial
 from .errors import FitError
 from .executors import run_tasks

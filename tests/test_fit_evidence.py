@@ -155,3 +155,24 @@ def test_verdict_sums_weights_per_sub_model_and_says_when_undecided():
     assert ser.sentence() == "series: only s1 was compared"
     assert any("N_eff = 50 effective of N = 500" in x for x in v.sentences())
     assert "bootstrap of the verdict not run (--bootstrap N)" in v.sentences()
+
+
+def test_unconverged_warning_only_for_fits_that_could_change_the_lead(capsys):
+    from musclebench.cli.compare import _warn_unconverged
+    from musclebench.comparison import CompareSettings, Ranking
+    from musclebench.fit.optimise import FitResult
+
+    def fit(name, sse, start_sse, stops):
+        return FitResult(name, tuple(name.split("/")), "ok", sse=sse, n_points=1000, k=5,
+                         n_starts=len(start_sse), n_best=sum(s <= sse * 1.001 for s in start_sse),
+                         start_sse=start_sse, start_stops=stops, n_eff=1000.0)
+
+    lead = fit("a/x/s", 100.0, [100.0, 100.0, 100.0, 100.0], ["converged"] * 4)
+    close = fit("b/x/s", 100.2, [100.2, 130.0, 140.0, 150.0], ["budget"] + ["converged"] * 3)
+    far = fit("c/x/s", 200.0, [200.0, 300.0, 310.0, 320.0], ["budget"] * 4)
+    _warn_unconverged(Ranking("d", "h", CompareSettings(), {f.combination: f
+                                                            for f in (lead, close, far)}))
+    err = capsys.readouterr().err
+    assert "at most half of the starts reached the best optimum for b/x/s;" in err
+    assert "the best start of b/x/s stopped at the evaluation budget" in err
+    assert "c/x/s" not in err and "a/x/s" not in err

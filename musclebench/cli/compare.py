@@ -197,9 +197,18 @@ def _warn_size(n_combos: int, starts: int, max_nfev: int, n_trials: int, jobs: i
               "run", file=sys.stderr)
 
 
+#: A combination within this corrected ΔAIC of the best could change the leading group, so
+#: poorly converged fits among them are warned about (those further behind are not).
+LEADING_DELTA = 10.0
+
+
 def _warn_unconverged(ranking) -> None:
-    """Say so on stderr when few starts of the leading fits agree (a multimodal landscape)."""
-    ok = [r for r in ranking.rows if r["status"] == "ok"][:3]
+    """Say so on stderr when few starts agree (a multimodal landscape), or the best start hit
+    the budget, for a fit that could change the leading group (corrected ΔAIC ≤
+    ``LEADING_DELTA``)."""
+    ok = [r for r in ranking.rows if r["status"] == "ok"
+          and (r["delta_aic_eff"] if r["delta_aic_eff"] is not None else r["delta_aic"])
+          <= LEADING_DELTA]
     thin = [r["combination"] for r in ok
             if ranking.results[r["combination"]].n_starts > 1
             and ranking.results[r["combination"]].n_best * 2 <= ranking.results[r["combination"]].n_starts]

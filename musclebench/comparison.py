@@ -50,12 +50,15 @@ class CompareSettings:
     fit: Optional[tuple[str, ...]] = None
     fix: tuple[tuple[str, float], ...] = ()
     max_nfev: int = 60
+    #: narrower fit ranges for this run: ((name, lower, upper), ...), over the dataset's
+    bounds: tuple[tuple[str, float, float], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["window"] = list(self.window)
         d["fit"] = list(self.fit) if self.fit is not None else None
         d["fix"] = dict(self.fix)
+        d["bounds"] = {n: [lo, hi] for n, lo, hi in self.bounds}
         return d
 
 
@@ -66,6 +69,7 @@ def problem_for(dataset, combination: Combination, settings: CompareSettings) ->
         fit=[n for n in settings.fit if n in combination.specs()] if settings.fit else None,
         fix={k: v for k, v in settings.fix if k in combination.specs()},
         switching=settings.switching, window=settings.window, weighting=settings.weighting,
+        bounds={n: (lo, hi) for n, lo, hi in settings.bounds if n in combination.specs()},
     )
 
 
@@ -257,6 +261,7 @@ def compare(
     weighting: str = "trial",
     fit: Optional[Sequence[str]] = None,
     fix: Optional[Mapping[str, float]] = None,
+    bounds: Optional[Mapping[str, tuple[float, float]]] = None,
     max_nfev: int = 60,
     jobs: int = 1,
     scheduler: Optional[str] = None,
@@ -283,6 +288,9 @@ def compare(
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
         Override which parameters are fitted / hold parameters at values.
+    bounds
+        ``{name: (lower, upper)}``: narrower fit ranges (e.g. physiological ones), over the
+        dataset's ``[fit_bounds]``; each must lie within the parameter's own bounds.
     jobs, scheduler
         Local processes, or a Dask scheduler address (see :mod:`musclebench.executors`).
     output
@@ -312,6 +320,7 @@ def compare(
         window=(float(window[0]), float(window[1])), weighting=weighting,
         fit=tuple(fit) if fit else None, fix=tuple(sorted((fix or {}).items())),
         max_nfev=int(max_nfev),
+        bounds=tuple(sorted((n, float(lo), float(hi)) for n, (lo, hi) in (bounds or {}).items())),
     )
     combos = list(combos) if combos is not None else list(
         combinations(registry, activation, eccentric, series)
@@ -331,6 +340,17 @@ def compare(
             raise FitError(f"--fix: no combination has parameter(s) {', '.join(unknown)}")
         for c in combos:  # out-of-bounds values: one clear error, not every fit failed
             c.parameters(None, {k: v for k, v in fix.items() if k in c.specs()})
+    if bounds:
+        known = set().union(*(c.specs() for c in combos))
+        unknown = [n for n in bounds if n not in known]
+        if unknown:
+            raise FitError(f"--bounds: no combination has parameter(s) {', '.join(unknown)}")
+        for c in combos:  # a range outside the bounds: one clear error, not every fit failed
+            specs = c.specs()
+            for n, (lo, hi) in bounds.items():
+                if n in specs and not (specs[n].lower <= lo < hi <= specs[n].upper):
+                    raise FitError(f"--bounds {n}={lo:g},{hi:g}: must satisfy "
+                                   f"{specs[n].lower:g} <= lower < upper <= {specs[n].upper:g}")
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
     if output is not None:

@@ -1,8 +1,10 @@
 """``musclebench compare PATH``: fit every combination to a dataset and rank them."""
 from __future__ import annotations
 
+import math
 import sys
 import time
+from typing import Optional
 
 from ..errors import MusclebenchError
 from ._common import emit, format_table, parse_assignments
@@ -34,6 +36,9 @@ def register(sub) -> None:
     p.add_argument("--fit", nargs="+", metavar="NAME",
                    help="fit exactly these parameters (qualified names) instead of the defaults")
     p.add_argument("--fix", nargs="+", metavar="NAME=VALUE", help="hold parameters at values")
+    p.add_argument("--bounds", nargs="+", metavar="NAME=LOWER,UPPER",
+                   help="narrower fit ranges (e.g. physiological ones), over the dataset's "
+                        "[fit_bounds]")
     p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
                    help="fit switching times per trial (default), shared, or keep them nominal")
     p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
@@ -62,6 +67,24 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
     p.set_defaults(func=run)
+
+
+def _parse_bounds(items: Optional[list[str]]) -> dict[str, tuple[float, float]]:
+    """``["ce.A_rel0=0.05,0.5", ...]`` -> ``{"ce.A_rel0": (0.05, 0.5)}``."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items or ():
+        name, sep, rng = item.partition("=")
+        parts = rng.split(",")
+        try:
+            lo, hi = (float(x) for x in parts) if sep and len(parts) == 2 else (None, None)
+        except ValueError:
+            lo = hi = None
+        if not name or lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)
+                                                          and lo < hi):
+            raise MusclebenchError(f"--bounds {item!r}: expected NAME=LOWER,UPPER with two "
+                                   "finite numbers, lower < upper (e.g. ce.A_rel0=0.05,0.5)")
+        out[name] = (lo, hi)
+    return out
 
 
 class Progress:
@@ -116,7 +139,8 @@ def run(args) -> int:
     ranking = compare(
         dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
-        fix=parse_assignments(args.fix, "--fix"), max_nfev=args.max_nfev, jobs=jobs,
+        fix=parse_assignments(args.fix, "--fix"), bounds=_parse_bounds(args.bounds),
+        max_nfev=args.max_nfev, jobs=jobs,
         scheduler=args.scheduler, output=args.output, resume=args.resume,
         progress=Progress(len(combos)), fit_timeout=args.fit_timeout or None,
         scheduler_timeout=args.scheduler_timeout, isolate=True,

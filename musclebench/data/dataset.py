@@ -146,6 +146,11 @@ class Dataset:
         return dict(self.metadata.fixed_parameters)
 
     @property
+    def fit_bounds(self) -> dict[str, tuple[float, float]]:
+        """Narrower fit ranges from ``dataset.toml`` ``[fit_bounds]`` (name → (lower, upper))."""
+        return {k: (float(v[0]), float(v[1])) for k, v in self.metadata.fit_bounds.items()}
+
+    @property
     def preset(self) -> Optional[str]:
         """Name of the registered parameter preset giving start/default values."""
         return self.metadata.preset

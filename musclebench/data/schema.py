@@ -107,6 +107,10 @@ class DatasetMetadata(_Strict):
     protocol: ProtocolSpec
     preset: Optional[str] = None
     fixed_parameters: dict[str, float] = Field(default_factory=dict)
+    fit_bounds: dict[str, list[float]] = Field(
+        default_factory=dict,
+        description="narrower fit ranges (qualified name → [lower, upper]), e.g. physiological "
+                    "ones; they must lie within the parameter's own bounds")
     notes: dict[str, str] = Field(default_factory=dict,
                                   description="per-trial remarks (trial id → text)")
     truth: Optional[Truth] = None
@@ -116,14 +120,30 @@ class DatasetMetadata(_Strict):
     def _finite(cls, v: dict[str, float]) -> dict[str, float]:
         return _finite_values(v)
 
+    @field_validator("fit_bounds")
+    @classmethod
+    def _ranges(cls, v: dict[str, list[float]]) -> dict[str, list[float]]:
+        for name, pair in v.items():
+            if len(pair) != 2:
+                raise ValueError(f"{name}: {pair!r} must be [lower, upper]")
+            lo, hi = pair
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"{name}: [{lo!r}, {hi!r}] must be two finite numbers, "
+                                 "lower < upper")
+        return v
+
     def to_toml_dict(self) -> dict[str, Any]:
         """A plain mapping in file order, for :func:`musclebench.data.tomlwriter.dumps`."""
         d = self.model_dump(exclude_none=True)
         if not d.get("notes"):
             d.pop("notes", None)
+        if not d.get("fit_bounds"):
+            d.pop("fit_bounds", None)
+        else:
+            d["fit_bounds"] = {k: list(v) for k, v in d["fit_bounds"].items()}
         order = ["format", "name", "description", "synthetic", "citation", "licence", "provenance",
                  "species", "muscle", "preset", "units", "protocol", "fixed_parameters",
-                 "notes", "truth"]
+                 "fit_bounds", "notes", "truth"]
         return {k: d[k] for k in order if k in d}
 
 
@@ -202,6 +222,16 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
                 lo, hi = known[name][0]
                 problems.append(f"{where} field '{field}': {name} = {v!r} is outside its bounds "
                                 f"[{lo:g}, {hi:g}]")
+    ranges = raw.get("fit_bounds")
+    if isinstance(ranges, Mapping):
+        for name, v in ranges.items():
+            if name not in known:
+                problems.append(f"{where} field 'fit_bounds': unknown parameter {name!r}")
+            elif (isinstance(v, (list, tuple)) and len(v) == 2 and all(_num(x) for x in v)
+                  and not any(lo <= v[0] < v[1] <= hi for lo, hi in known[name])):
+                lo, hi = known[name][0]
+                problems.append(f"{where} field 'fit_bounds': {name} = [{v[0]:g}, {v[1]:g}] "
+                                f"is not within its bounds [{lo:g}, {hi:g}]")
     preset = raw.get("preset")
     if isinstance(preset, str):
         from ..registry import get_registry

@@ -39,6 +39,27 @@ DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
 
 
+def _narrowed(free: list[FreeParameter], ranges: Mapping[str, tuple[float, float]]
+              ) -> list[FreeParameter]:
+    """``free`` with the fit ranges of ``ranges`` (which must lie within each parameter's own
+    bounds); a start value outside its range is moved to the nearest end."""
+    out = []
+    for p in free:
+        if p.name not in ranges:
+            out.append(p)
+            continue
+        lo, hi = (float(x) for x in ranges[p.name])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"fit range of {p.name}: [{lo!r}, {hi!r}] must be two finite "
+                                 "numbers, lower < upper")
+        if lo < p.lower or hi > p.upper:
+            raise ParameterError(f"fit range of {p.name}: [{lo:g}, {hi:g}] is not within its "
+                                 f"bounds [{p.lower:g}, {p.upper:g}]")
+        out.append(FreeParameter(p.name, min(max(p.value, lo), hi), lo, hi, p.unit, p.trial,
+                                 p.kind))
+    return out
+
+
 def _check_modes(switching: str, weighting: str) -> None:
     if switching not in SWITCHING_MODES:
         raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
@@ -78,7 +99,8 @@ class FitProblem:
     def __init__(self, dataset, combination: Combination, fit: Optional[Sequence[str]] = None,
                  fix: Optional[Mapping[str, float]] = None, switching: str = "per-trial",
                  window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
-                 max_steps: int = MAX_STEPS):
+                 max_steps: int = MAX_STEPS,
+                 bounds: Optional[Mapping[str, tuple[float, float]]] = None):
         _check_modes(switching, weighting)
         self.dataset = dataset
         trials = tuple(dataset.trials)
@@ -103,8 +125,10 @@ class FitProblem:
         setups = [TrialSetup(t.id, t.l_mtc, ts,
                              Protocol(nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1]))))
                   for t, ts in zip(trials, times)]
+        ranges = dict(getattr(dataset, "fit_bounds", {}) or {})
+        ranges.update(bounds or {})
         self._build(combination, base, names, setups, [t.force for t in trials], switching,
-                    window, weighting, max_steps)
+                    window, weighting, max_steps, ranges)
 
     @classmethod
     def from_trials(cls, combination: Combination, base: ModelParameters,
@@ -133,7 +157,8 @@ class FitProblem:
 
     def _build(self, combination: Combination, base: ModelParameters, names: Sequence[str],
                setups: Sequence[TrialSetup], data: Sequence[np.ndarray], switching: str,
-               window: tuple[float, float], weighting: str, max_steps: int) -> None:
+               window: tuple[float, float], weighting: str, max_steps: int,
+               ranges: Optional[Mapping[str, tuple[float, float]]] = None) -> None:
         self.combination = combination
         self.switching = switching
         self.window = (float(window[0]), float(window[1]))
@@ -157,7 +182,8 @@ class FitProblem:
             w = [1.0] * len(setups)
         self.sqrt_w = [math.sqrt(x) for x in w]
         self.t_end = [s.protocol.t_end for s in setups]
-        free = model_free(combination, base, names)
+        free = _narrowed(model_free(combination, base, names), ranges or {})
+        self.fit_bounds = {p.name: (p.lower, p.upper) for p in free if p.name in (ranges or {})}
         self.n_model = len(free)
         free += switching_parameters(setups, switching, self.window)
         self.forward = ForwardModel(combination, base, setups, free, max_steps=max_steps)

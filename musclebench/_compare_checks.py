@@ -109,7 +109,8 @@ def well_formed(res: FitResult, comb: Combination) -> bool:
               and _is_num(res.sse) and all(_is_num(x) for x in res.start_sse)
               and all(isinstance(getattr(res, f), int) and not isinstance(getattr(res, f), bool)
                       and getattr(res, f) >= 0
-                      for f in ("n_points", "k", "n_starts", "n_best", "n_rejected", "nfev"))
+                      for f in ("n_points", "k", "n_starts", "n_best", "n_rejected", "n_extra_drawn",
+                                "nfev"))
               and isinstance(res.start_stops, list)
               and all(x in STOPS for x in res.start_stops)
               and len(res.start_stops) in (0, len(res.start_sse))

@@ -23,7 +23,7 @@ from . import __version__
 from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .fit import criteria
-from .fit.optimise import DEFAULT_STARTS, FitResult, fit_problem
+from .fit.optimise import DEFAULT_STARTS, FitResult, extend_fit, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
 from .model.combination import Combination, combinations
 from .report.files import atomic_write, dumps, provenance, write_json
@@ -52,6 +52,9 @@ class CompareSettings:
     max_nfev: int = 60
     #: narrower fit ranges for this run: ((name, lower, upper), ...), over the dataset's
     bounds: tuple[tuple[str, float, float], ...] = ()
+    #: adaptive multi-start budget: at most this many starts per combination (= ``starts``:
+    #: no adaptive starts); see :func:`compare`
+    max_starts: int = 4 * DEFAULT_STARTS
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -90,6 +93,37 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
         reason = f"{type(exc).__name__} raised in sub-model code: {exc}{origin(combination)}"
     return FitResult(combination.name, combination.key, "failed", message=reason,
                      n_points=dataset.n_points)
+
+
+#: Adaptive multi-start: a fit that could change the leading group (corrected ΔAIC ≤
+#: ``LEADING_DELTA`` of the best) gets further starts until ``AGREE`` converged starts reach its
+#: best SSE (within ``SAME_OPTIMUM_RTOL``) or it has run ``max_starts`` starts.
+AGREE = 3
+LEADING_DELTA = 10.0
+#: Default budget of the adaptive multi-start, in multiples of ``starts``.
+MAX_STARTS_FACTOR = 4
+
+
+def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareSettings) -> bool:
+    """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``)."""
+    if not res.ok or res.n_starts >= settings.max_starts or res.k == 0:
+        return False
+    delta = row["delta_aic_eff"] if row["delta_aic_eff"] is not None else row["delta_aic"]
+    return delta is not None and delta <= LEADING_DELTA and res.n_best_converged < AGREE
+
+
+def extend_combination(dataset, combination: Combination, settings: CompareSettings,
+                       previous: FitResult, more: int) -> FitResult:
+    """``more`` further starts for an earlier fit of ``combination`` (adaptive multi-start);
+    a failure keeps the earlier result with the reason appended."""
+    try:
+        problem = problem_for(dataset, combination, settings)
+        return extend_fit(problem, previous, more, settings.starts, settings.seed,
+                          settings.max_nfev)
+    except Exception as exc:  # noqa: BLE001 - keep what was found
+        previous.message = (previous.message + "; " if previous.message else "") + \
+            f"further starts failed: {exc}"
+        return previous
 
 
 def _fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
@@ -262,6 +296,7 @@ def compare(
     fit: Optional[Sequence[str]] = None,
     fix: Optional[Mapping[str, float]] = None,
     bounds: Optional[Mapping[str, tuple[float, float]]] = None,
+    max_starts: Optional[int] = None,
     max_nfev: int = 60,
     jobs: int = 1,
     scheduler: Optional[str] = None,
@@ -284,6 +319,12 @@ def compare(
         Restrict a role to these sub-model names (default: every registered one).
     starts, seed
         Multi-start size and seed (see :mod:`musclebench.fit.optimise`).
+    max_starts
+        Adaptive multi-start budget (default ``MAX_STARTS_FACTOR`` × ``starts``; ``starts``
+        turns it off): after the first round, every fit that could change the leading group
+        (corrected ΔAIC ≤ ``LEADING_DELTA``) and whose best SSE is not yet reached by ``AGREE``
+        converged starts gets ``starts`` further starts, round after round, until none does
+        or the budget is spent.
     switching, window, weighting
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
@@ -321,7 +362,11 @@ def compare(
         fit=tuple(fit) if fit else None, fix=tuple(sorted((fix or {}).items())),
         max_nfev=int(max_nfev),
         bounds=tuple(sorted((n, float(lo), float(hi)) for n, (lo, hi) in (bounds or {}).items())),
+        max_starts=int(max_starts) if max_starts is not None else MAX_STARTS_FACTOR * int(starts),
     )
+    if settings.max_starts < settings.starts:
+        raise FitError(f"--max-starts must be at least --starts ({settings.starts}), "
+                       f"got {settings.max_starts}")
     combos = list(combos) if combos is not None else list(
         combinations(registry, activation, eccentric, series)
     )
@@ -364,6 +409,7 @@ def compare(
         else:
             pending.append(comb)
     total = len(combos)
+    finished = [len(results)]
     if progress:
         for r in results.values():
             progress(len(results), total, r)
@@ -385,14 +431,41 @@ def compare(
                 "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
                 "result": res.to_dict(),
             })
+        finished[0] += 1
         if progress:
-            progress(len(results), total, res)
+            progress(finished[0], total, res)
 
     # Longest first balances the workers; results do not depend on the order.
     pending.sort(key=lambda c: -_cost_estimate(dataset, c))
     tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
     run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
               timeout=fit_timeout or None, isolate=isolate, scheduler_timeout=scheduler_timeout)
+    # adaptive multi-start: further starts where they could change the leading group
+    exhausted: set[str] = set()
+    while True:
+        rows = {r["combination"]: r for r in rank_rows(list(results.values()))}
+        more = [c for c in combos if c.name not in transient and c.name not in exhausted
+                and needs_more_starts(results[c.name], rows[c.name], settings)]
+        if not more:
+            break
+        pending = more
+        tasks = [(extend_combination,
+                  (dataset, c, settings, results[c.name],
+                   min(settings.starts, settings.max_starts - results[c.name].n_starts)))
+                 for c in more]
+        keep = {c.name: results[c.name] for c in more}
+
+        def lost_extension(i: int, reason: str, keep=keep, more=more) -> FitResult:
+            res = keep[more[i].name]
+            res.message = (res.message + "; " if res.message else "") + \
+                f"further starts lost: {reason}"
+            exhausted.add(res.combination)
+            return res
+
+        total += len(more)
+        run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost_extension,
+                  timeout=fit_timeout or None, isolate=isolate,
+                  scheduler_timeout=scheduler_timeout)
     ordered = {c.name: results[c.name] for c in combos}
     return Ranking(dataset.name, dataset_hash, settings, ordered)
 

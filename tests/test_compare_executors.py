@@ -37,14 +37,18 @@ def _same(a, b):
 
 def test_serial_is_complete(serial):
     assert len(serial.rows) == 4 and all(r["status"] == "ok" for r in serial.rows)
-    assert all(r.n_starts == 2 for r in serial.results.values())
+    # 2 starts each, plus adaptive further starts for fits near the lead (up to 4 x 2)
+    assert all(2 <= r.n_starts <= 8 for r in serial.results.values())
+    assert any(r.n_starts > 2 for r in serial.results.values())  # budget 8: starts stop early
 
 
 def test_local_processes_match_serial(small, serial):
     done = []
     par = compare(small, jobs=2, progress=lambda d, t, r: done.append((d, t)), **KW)
     _same(serial, par)
-    assert [d for d, _ in done] == [1, 2, 3, 4] and {t for _, t in done} == {4}
+    # one report per finished task (first round, then adaptive rounds), the total growing
+    assert [d for d, _ in done] == list(range(1, len(done) + 1)) and done[-1][1] == len(done)
+    assert len(done) > 4
 
 
 def test_dask_cluster_matches_serial(small, serial):

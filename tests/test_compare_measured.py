@@ -41,7 +41,7 @@ def test_measured_comparison(measured):
         assert row["status"] == "ok", row
         assert math.isfinite(row["aic"]), row
         res = ranking.results[row["combination"]]
-        assert res.n_starts == 1
+        assert 1 <= res.n_starts <= 4  # adaptive further starts near the lead
         if res.n_rejected:
             assert row["message"].startswith(f"{res.n_rejected} start point"), row
         else:

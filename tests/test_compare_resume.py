@@ -17,7 +17,7 @@ from musclebench.comparison import compare
 from conftest import ROOT
 
 KW = dict(activation=["hatze", "zajac"], eccentric=["haeufle2014"],
-          series=["haeufle2014", "constant-damping"], starts=2, max_nfev=6)
+          series=["haeufle2014", "constant-damping"], starts=2, max_starts=2, max_nfev=6)
 NAMES = ["hatze/haeufle2014/constant-damping", "hatze/haeufle2014/haeufle2014",
          "zajac/haeufle2014/constant-damping"]
 
@@ -33,7 +33,7 @@ def _combos(names):
 
 @pytest.fixture(scope="module")
 def reference(small):
-    return compare(small, combos=_combos(NAMES), starts=2, max_nfev=6)
+    return compare(small, combos=_combos(NAMES), starts=2, max_starts=2, max_nfev=6)
 
 
 def _no_tmp(path: Path):
@@ -70,7 +70,7 @@ def test_resume_after_keyboard_interrupt(small, reference, tmp_path, monkeypatch
     out = tmp_path / "out"
     interrupt = Interrupt(1)
     with pytest.raises(KeyboardInterrupt):
-        compare(small, combos=_combos(NAMES), starts=2, max_nfev=6, output=out,
+        compare(small, combos=_combos(NAMES), starts=2, max_starts=2, max_nfev=6, output=out,
                 progress=interrupt)
     saved = sorted(p.name for p in (out / "fits").iterdir())
     done_first = interrupt.seen[0]
@@ -80,7 +80,7 @@ def test_resume_after_keyboard_interrupt(small, reference, tmp_path, monkeypatch
 
     calls = _counting(monkeypatch)
     seen = []
-    resumed = compare(small, combos=_combos(NAMES), starts=2, max_nfev=6, output=out,
+    resumed = compare(small, combos=_combos(NAMES), starts=2, max_starts=2, max_nfev=6, output=out,
                       resume=True, progress=lambda d, t, r: seen.append((d, r.combination)))
     assert sorted(calls) == sorted(set(NAMES) - {done_first})  # only the missing fits ran
     assert seen[0] == (1, done_first)  # the reused fit is reported first
@@ -96,12 +96,12 @@ def test_resume_after_keyboard_interrupt(small, reference, tmp_path, monkeypatch
 
 def test_resume_recomputes_a_deleted_fit_only(small, reference, tmp_path, monkeypatch):
     out = tmp_path / "out"
-    full = compare(small, combos=_combos(NAMES), starts=2, max_nfev=6, output=out)
+    full = compare(small, combos=_combos(NAMES), starts=2, max_starts=2, max_nfev=6, output=out)
     assert full.rows == reference.rows
     seconds = {n: full.results[n].seconds for n in NAMES}
     (out / "fits" / "hatze__haeufle2014__haeufle2014.json").unlink()
     calls = _counting(monkeypatch)
-    again = compare(small, combos=_combos(NAMES), starts=2, max_nfev=6, output=out,
+    again = compare(small, combos=_combos(NAMES), starts=2, max_starts=2, max_nfev=6, output=out,
                     resume=True)
     assert calls == ["hatze/haeufle2014/haeufle2014"]
     assert again.rows == reference.rows
@@ -112,13 +112,13 @@ def test_resume_recomputes_a_deleted_fit_only(small, reference, tmp_path, monkey
 def test_changed_settings_or_corrupt_file_are_not_reused(small, tmp_path, monkeypatch):
     out = tmp_path / "out"
     names = NAMES[:2]
-    compare(small, combos=_combos(names), starts=1, max_nfev=4, output=out)
+    compare(small, combos=_combos(names), starts=1, max_starts=1, max_nfev=4, output=out)
     (out / "fits" / "hatze__haeufle2014__haeufle2014.json").write_text("{ half a file")
     calls = _counting(monkeypatch)
-    compare(small, combos=_combos(names), starts=1, max_nfev=4, output=out, resume=True)
+    compare(small, combos=_combos(names), starts=1, max_starts=1, max_nfev=4, output=out, resume=True)
     assert calls == ["hatze/haeufle2014/haeufle2014"]  # the corrupt one
     calls.clear()
-    compare(small, combos=_combos(names), starts=1, max_nfev=4, seed=1, output=out, resume=True)
+    compare(small, combos=_combos(names), starts=1, max_starts=1, max_nfev=4, seed=1, output=out, resume=True)
     assert sorted(calls) == sorted(names)  # another seed: nothing reusable
 
 
@@ -134,7 +134,7 @@ def test_interrupt_during_a_write_leaves_no_partial_file(small, tmp_path, monkey
 
     monkeypatch.setattr(files.os, "fsync", interrupted_fsync)
     with pytest.raises(KeyboardInterrupt):
-        compare(small, combos=_combos(NAMES[:1]), starts=1, max_nfev=2, output=out)
+        compare(small, combos=_combos(NAMES[:1]), starts=1, max_starts=1, max_nfev=2, output=out)
     assert not list((out / "fits").glob("*.json"))
     _no_tmp(out)
 
@@ -146,7 +146,7 @@ def test_cli_sigint_then_resume(small, tmp_path):
     args = [sys.executable, "-m", "musclebench", "compare", str(tmp_path / "ds"),
             "--activation", "hatze,zajac", "--eccentric", "haeufle2014",
             "--series", "haeufle2014", "--series", "constant-damping",
-            "--starts", "2", "--max-nfev", "6", "--jobs", "1", "--format", "json"]
+            "--starts", "2", "--max-starts", "2", "--max-nfev", "6", "--jobs", "1", "--format", "json"]
     out = tmp_path / "out"
     proc = subprocess.Popen(args + ["--output", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

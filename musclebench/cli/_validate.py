@@ -249,6 +249,8 @@ def _compare(args: Any) -> None:
             "every start is a full least-squares fit of every combination")
     integer("--max-nfev", args.max_nfev, 1, MAX_NFEV)
     integer("--jobs", args.jobs, 1, MAX_JOBS)
+    integer("--max-starts", args.max_starts, args.starts, MAX_STARTS,
+            "every start is a full least-squares fit")
     integer("--bootstrap", args.bootstrap, 0, MAX_REPLICATES,
             "every replicate refits the leading combinations")
     if args.seed is not None and args.seed < 0:

@@ -47,6 +47,10 @@ def register(sub) -> None:
                    help="trial: every trial weighs the same (default); point: every point")
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
                    help=f"multi-start size (default {DEFAULT_STARTS})")
+    p.add_argument("--max-starts", type=int, default=None, metavar="N",
+                   help="adaptive multi-start budget: fits that could change the leading group "
+                        "get further starts until 3 converged starts agree, up to N starts "
+                        "(default 4 x --starts; = --starts: off)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
     p.add_argument("--max-nfev", type=int, default=60, help="evaluations per start (default 60)")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
@@ -140,7 +144,7 @@ def run(args) -> int:
         dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
         fix=parse_assignments(args.fix, "--fix"), bounds=_parse_bounds(args.bounds),
-        max_nfev=args.max_nfev, jobs=jobs,
+        max_nfev=args.max_nfev, max_starts=args.max_starts, jobs=jobs,
         scheduler=args.scheduler, output=args.output, resume=args.resume,
         progress=Progress(len(combos)), fit_timeout=args.fit_timeout or None,
         scheduler_timeout=args.scheduler_timeout, isolate=True,
@@ -221,15 +225,12 @@ def _warn_size(n_combos: int, starts: int, max_nfev: int, n_trials: int, jobs: i
               "run", file=sys.stderr)
 
 
-#: A combination within this corrected ΔAIC of the best could change the leading group, so
-#: poorly converged fits among them are warned about (those further behind are not).
-LEADING_DELTA = 10.0
-
-
 def _warn_unconverged(ranking) -> None:
     """Say so on stderr when few starts agree (a multimodal landscape), or the best start hit
     the budget, for a fit that could change the leading group (corrected ΔAIC ≤
-    ``LEADING_DELTA``)."""
+    ``musclebench.comparison.LEADING_DELTA``)."""
+    from ..comparison import LEADING_DELTA
+
     ok = [r for r in ranking.rows if r["status"] == "ok"
           and (r["delta_aic_eff"] if r["delta_aic_eff"] is not None else r["delta_aic"])
           <= LEADING_DELTA]

@@ -71,6 +71,7 @@ class FitResult:
     at_bound: dict[str, str] = field(default_factory=dict)  # parameter -> "lower" / "upper"
     residual_rho: dict[str, float] = field(default_factory=dict)  # trial -> lag-1 autocorr.
     n_eff: float = math.nan  # effective sample size of this fit's residuals
+    n_extra_drawn: int = 0  # start points of the adaptive extension consumed so far
     start_sse: list[float] = field(default_factory=list)
     nfev: int = 0
     seconds: float = 0.0
@@ -240,99 +241,162 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
 
 
 def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> FitResult:
-    t0 = time.perf_counter()
     comb = problem.combination
     if not problem.free:
         starts = 1
     starts = max(1, starts)
     cseed = combination_seed(seed, comb.name)
-    pts = start_points(problem, starts, cseed)
-    best: Optional[tuple[float, lmfit.minimizer.MinimizerResult]] = None
-    start_sse: list[float] = []
-    stops: list[str] = []
-    reasons: list[str] = []
-    nfev = 0
-    rejected = 0
-    first_rejection = ""
+    run = _Starts(problem, max_nfev)
+    queue = list(start_points(problem, starts, cseed))
     replacements: Optional[np.ndarray] = None
-    queue = list(pts)
-    while queue and len(start_sse) < starts:
-        x = queue.pop(0)
+    while queue and len(run.sse) < starts:
+        if run.start(queue.pop(0)) == "rejected" and replacements is None and problem.free:
+            replacements = replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)
+            queue.extend(replacements)
+        if not problem.free and run.sse:
+            break
+    return run.result()
+
+
+def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int, seed: int,
+               max_nfev: int) -> FitResult:
+    """Run ``more`` further starts of an earlier fit (``previous``, with ``starts`` requested
+    starts) and merge them into it: the adaptive multi-start of a comparison.
+
+    The further starts are the points of further seeded Latin hypercubes, batch b ≥ 1 of
+    ``starts`` points drawn as :func:`start_points` draws its random ones but within
+    [x/2^(b+1), x·2^(b+1)] of the preset (clipped to the bounds), so that they spread over the
+    bounds as the batches go on. Start point j of the extension is always the same point, so
+    extending in one go or in several gives the same result. Points that cannot be simulated are
+    skipped and counted in ``n_rejected``; ``n_extra_drawn`` records how many were consumed.
+    """
+    with threadpool_limits(limits=1):
+        cseed = combination_seed(seed, problem.combination.name)
+        run = _Starts(problem, max_nfev, previous)
+        j = previous.n_extra_drawn
+        target = len(run.sse) + more
+        while len(run.sse) < target and j < REPLACEMENT_DRAWS * (target + starts):
+            batch, pos = 1 + j // starts, j % starts
+            pts = _sample(problem, starts, (cseed + 104729 * batch) % (2**32),
+                          2.0 ** (batch + 1), include_preset=False)
+            run.start(pts[pos])
+            j += 1
+        run.extra_drawn = j
+        return run.result()
+
+
+class _Starts:
+    """The starts of one fit, run one at a time (optionally continuing an earlier fit)."""
+
+    def __init__(self, problem: FitProblem, max_nfev: int,
+                 previous: Optional[FitResult] = None):
+        self.problem = problem
+        self.max_nfev = max_nfev
+        self.t0 = time.perf_counter()
+        self.sse: list[float] = []
+        self.stops: list[str] = []
+        self.reasons: list[str] = []
+        self.nfev = 0
+        self.rejected = 0
+        self.first_rejection = ""
+        self.best: Optional[tuple[float, Any]] = None
+        self.previous = previous
+        self.extra_drawn = previous.n_extra_drawn if previous is not None else 0
+        if previous is not None:
+            self.sse = list(previous.start_sse)
+            self.stops = list(previous.start_stops)
+            self.nfev = previous.nfev
+            self.rejected = previous.n_rejected
+            if not previous.ok:
+                self.reasons.append(previous.message)
+
+    def start(self, x: np.ndarray) -> str:
+        """One start from x: ``"rejected"`` (x cannot be simulated: not a start), else its
+        stop reason."""
+        problem = self.problem
         obj = _Objective(problem)
         try:
             r0 = problem.residuals(x)
         except MusclebenchError as exc:
-            reasons.append(str(exc))
+            self.reasons.append(str(exc))
             if not getattr(exc, "infeasible", False):  # a law's invalid value or exception
-                start_sse.append(math.inf)
-                stops.append("failed")
-                continue
-            rejected += 1
-            first_rejection = first_rejection or str(exc)
-            if replacements is None and problem.free:
-                replacements = replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)
-                queue.extend(replacements)
-            continue
+                return self._record(math.inf, "failed")
+            self.rejected += 1
+            self.first_rejection = self.first_rejection or str(exc)
+            return "rejected"
         if not problem.free:
-            sse = float(r0 @ r0)
-            start_sse.append(sse)
-            stops.append("converged")  # nothing to optimise
-            best = (sse, None)  # type: ignore[assignment]
-            break
+            self.best = (float(r0 @ r0), None)
+            return self._record(float(r0 @ r0), "converged")  # nothing to optimise
         mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
         try:
-            res = mini.least_squares(jac=obj.jacobian, max_nfev=max_nfev, x_scale="jac",
+            res = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev, x_scale="jac",
                                      ftol=FTOL, xtol=XTOL, gtol=GTOL)
         except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
-            reasons.append(str(exc))
-            start_sse.append(math.inf)
-            stops.append("failed")
-            continue
-        nfev += obj.nfev
+            self.reasons.append(str(exc))
+            return self._record(math.inf, "failed")
+        self.nfev += obj.nfev
         xb = obj.vector(res.params)
         r, err = problem.safe_residuals(xb)
         if err:
-            reasons.append(err)
-            start_sse.append(math.inf)
-            stops.append("failed")
-            continue
+            self.reasons.append(err)
+            return self._record(math.inf, "failed")
         sse = float(r @ r)
-        start_sse.append(sse)
-        stops.append(_stop_reason(res))
-        if best is None or sse < best[0]:
-            best = (sse, res)
-    seconds = time.perf_counter() - t0
-    if best is None:
-        reason = reasons[0] if reasons else "no start could be simulated"
-        if not start_sse and rejected > 1:
-            reason += f" (and likewise at every one of the {rejected} start points tried)"
-        return FitResult(comb.name, comb.key, "failed", message=reason, free=problem.names,
-                         n_points=problem.n_points, k=len(problem.free),
-                         n_starts=len(start_sse), n_rejected=rejected, start_sse=start_sse,
-                         start_stops=stops, nfev=nfev, seconds=seconds)
-    sse, res = best
-    at_bound: dict[str, str] = {}
-    if res is None:
-        xb = problem.x0
-        stderr: dict[str, Optional[float]] = {}
-        correlated: list[tuple[str, str, float]] = []
-    else:
-        xb = obj_vector(problem, res.params)
-        at_bound = bound_hits(problem, xb)
-        stderr, correlated = _uncertainties(problem, xb, sse, at_bound)
-    rho, n_eff = residual_structure(problem, xb)
-    n_best = sum(1 for s in start_sse if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
-    message = ""
-    if rejected:
-        message = (f"{rejected} start point{'s' if rejected > 1 else ''} could not be simulated "
-                   f"and {'were' if rejected > 1 else 'was'} replaced (first: {first_rejection})")
-    return FitResult(
-        comb.name, comb.key, "ok", message=message, values=problem.values(xb), free=problem.names,
-        stderr=stderr, correlated=correlated, sse=sse, n_points=problem.n_points,
-        k=len(problem.free), n_starts=len(start_sse), n_best=n_best, n_rejected=rejected,
-        start_sse=start_sse, start_stops=stops, at_bound=at_bound, residual_rho=rho,
-        n_eff=n_eff, nfev=nfev, seconds=seconds,
-    )
+        best_so_far = min([self.best[0]] if self.best else [], default=math.inf)
+        if self.previous is not None and self.previous.ok:
+            best_so_far = min(best_so_far, self.previous.sse)
+        if sse < best_so_far:
+            self.best = (sse, res)
+        return self._record(sse, _stop_reason(res))
+
+    def _record(self, sse: float, stop: str) -> str:
+        self.sse.append(sse)
+        self.stops.append(stop)
+        return stop
+
+    def result(self) -> FitResult:
+        problem, comb = self.problem, self.problem.combination
+        prev = self.previous
+        seconds = time.perf_counter() - self.t0 + (prev.seconds if prev is not None else 0.0)
+        common = dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
+                      n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
+                      start_stops=self.stops, nfev=self.nfev, seconds=seconds,
+                      n_extra_drawn=self.extra_drawn)
+        if self.best is None and (prev is None or not prev.ok):
+            reason = self.reasons[0] if self.reasons else "no start could be simulated"
+            if not self.sse and self.rejected > 1:
+                reason += (f" (and likewise at every one of the {self.rejected} start points "
+                           "tried)")
+            return FitResult(comb.name, comb.key, "failed", message=reason, **common)
+        n_rej = self.rejected
+        message = prev.message if prev is not None and prev.ok else ""
+        if n_rej and (prev is None or n_rej != prev.n_rejected or not message):
+            message = (f"{n_rej} start point{'s' if n_rej > 1 else ''} could not be simulated "
+                       f"and {'were' if n_rej > 1 else 'was'} replaced"
+                       + (f" (first: {self.first_rejection})" if self.first_rejection else ""))
+        if self.best is None:  # the earlier fit's best stands
+            assert prev is not None
+            sse = prev.sse
+            fields = dict(values=prev.values, stderr=prev.stderr, correlated=prev.correlated,
+                          at_bound=prev.at_bound, residual_rho=prev.residual_rho,
+                          n_eff=prev.n_eff)
+        else:
+            sse, res = self.best
+            at_bound: dict[str, str] = {}
+            stderr: dict[str, Optional[float]] = {}
+            correlated: list[tuple[str, str, float]] = []
+            if res is None:
+                xb = problem.x0
+            else:
+                xb = obj_vector(problem, res.params)
+                at_bound = bound_hits(problem, xb)
+                stderr, correlated = _uncertainties(problem, xb, sse, at_bound)
+            rho, n_eff = residual_structure(problem, xb)
+            fields = dict(values=problem.values(xb), stderr=stderr, correlated=correlated,
+                          at_bound=at_bound, residual_rho=rho, n_eff=n_eff)
+        n_best = sum(1 for s in self.sse
+                     if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
+        return FitResult(comb.name, comb.key, "ok", message=message, sse=sse, n_best=n_best,
+                         **fields, **common)
 
 
 def residual_structure(problem: FitProblem, x: np.ndarray) -> tuple[dict[str, float], float]:

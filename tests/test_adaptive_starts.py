@@ -1,0 +1,68 @@
+"""Adaptive multi-start: further starts only where they could change the leading group, until
+three converged starts agree on the best optimum or the budget is spent."""
+import pytest
+
+import musclebench as mb
+from musclebench.comparison import compare
+from musclebench.data.literature import fixed_parameters
+from musclebench.data.synthetic import synthetic_dataset
+from musclebench.fit.optimise import extend_fit, fit_problem
+from musclebench.fit.problem import FitProblem
+
+TRUTH = "hatze/haeufle2014/haeufle2014"
+OTHER = "zajac/haeufle2014/haeufle2014"
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    meta = dict(name="adaptive", description="test", citation="none", provenance="test",
+                species="pig", muscle="x", fixed_parameters=fixed_parameters("piglet", TRUTH))
+    return synthetic_dataset(TRUTH, {"a": 0.0560, "b": 0.0664}, meta, preset="piglet",
+                             dt=5e-3, noise_sd=0.05, seed=8)
+
+
+def _combos():
+    return [mb.combination(*TRUTH.split("/")), mb.combination(*OTHER.split("/"))]
+
+
+def test_stops_early_on_an_easy_problem(dataset):
+    r = compare(dataset, combos=_combos(), starts=4, max_starts=16, max_nfev=60,
+                switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
+    truth = r.results[TRUTH]
+    assert truth.n_best_converged >= 3
+    assert truth.n_starts == 4  # no further start was needed
+    assert r.results[OTHER].n_starts == 4  # far behind: never extended
+
+
+def test_keeps_going_while_starts_do_not_converge(dataset):
+    # a budget of 2 evaluations per start: no start converges, so the leading fit gets further
+    # starts, round after round, up to the budget; the far-behind one gets none
+    r = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=2,
+                switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=2)
+    truth = r.results[TRUTH]
+    assert truth.n_starts == 7 and truth.n_converged == 0
+    assert truth.start_stops == ["budget"] * 7 and len(truth.start_sse) == 7
+    assert truth.sse == min(truth.start_sse)
+    assert r.results[OTHER].n_starts == 2
+    assert r.rows[0]["starts_at_best"].endswith("/7")
+    # max_starts = starts turns it off
+    off = compare(dataset, combos=_combos(), starts=2, max_starts=2, max_nfev=2,
+                  switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
+    assert off.results[TRUTH].n_starts == 2
+
+
+def test_extension_is_the_same_in_one_go_or_in_steps(dataset):
+    comb = mb.combination(*TRUTH.split("/"))
+    problem = FitProblem(dataset, comb, fit=["ce.A_rel0", "eccentric.S_e"], switching="fixed")
+    first = fit_problem(problem, starts=2, seed=1, max_nfev=3)
+    one = extend_fit(problem, first, 4, 2, 1, 3)
+    a = extend_fit(problem, first, 1, 2, 1, 3)
+    b = extend_fit(problem, a, 3, 2, 1, 3)
+    assert one.start_sse == b.start_sse and one.n_extra_drawn == b.n_extra_drawn == 4
+    assert one.start_sse[:2] == first.start_sse and one.sse == min(one.start_sse)
+    assert one.values == b.values
+
+
+def test_max_starts_below_starts_is_refused(dataset):
+    with pytest.raises(mb.errors.FitError, match="--max-starts must be at least --starts"):
+        compare(dataset, combos=_combos(), starts=4, max_starts=2)

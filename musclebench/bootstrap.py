@@ -3,7 +3,8 @@
 The best-fitting combination of a ranking (lowest SSE) is taken as the data-generating process:
 its model curves plus its residuals, resampled per trial in circular blocks so that their
 autocorrelation is kept, make each replicate dataset. The leading combinations are refitted to
-every replicate with the comparison's settings (each replicate has its own seed), the winner of
+every replicate with the comparison's settings (each replicate has its own seed; ``BOOT_STARTS``
+starts, the first from the combination's optimum on the original data), the winner of
 each replicate is the combination with the lowest residual-corrected AIC (as in the ranking),
 and the frequencies with which each sub-model of each role wins are the bootstrap's answer: a
 verdict that a resample overturns often is not one to publish.
@@ -126,15 +127,22 @@ def _winner(results: Sequence[FitResult]) -> Optional[str]:
                                     r["combination"]))["combination"]
 
 
+#: Starts of each bootstrap refit: start 0 from the combination's optimum on the original data
+#: (each replicate is a perturbation of those data), the others seeded as in a comparison.
+BOOT_STARTS = 2
+
+
 def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int = 50,
-              seed: int = 0, top: int = 3, jobs: int = 1, scheduler: Optional[str] = None,
+              seed: int = 0, top: int = 3, starts: int = BOOT_STARTS, jobs: int = 1,
+              scheduler: Optional[str] = None,
               progress: Optional[Callable[[int, int, Any], None]] = None,
               fit_timeout: Optional[float] = None, isolate: bool = False) -> BootstrapResult:
     """Bootstrap the verdict of ``ranking`` (module docstring) with ``n`` replicates.
 
     ``combos`` are the combinations of the ranking (their objects); the leading ones
     (:func:`leading`) are refitted to every replicate, each fit a task on the comparison's
-    executors.
+    executors, with ``starts`` starts: start 0 from the combination's optimum on the original
+    data, the others seeded as in a comparison.
     """
     if n < 1:
         raise FitError(f"--bootstrap must be at least 1, got {n}")
@@ -150,9 +158,11 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
     reps = replicate_datasets(dataset, curves, n, seed)
     tasks, keys = [], []
     for r, ds in enumerate(reps):
-        settings = replace(ranking.settings, seed=int(ranking.settings.seed) + 7919 * (r + 1))
+        settings = replace(ranking.settings, seed=int(ranking.settings.seed) + 7919 * (r + 1),
+                           starts=int(starts), max_starts=int(starts))
         for name in names:
-            tasks.append((fit_combination, (ds, by_name[name], settings)))
+            warm = ranking.results[name].values
+            tasks.append((fit_combination, (ds, by_name[name], settings, warm)))
             keys.append((r, name))
     count = [0]
 

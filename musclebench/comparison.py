@@ -65,21 +65,26 @@ class CompareSettings:
         return d
 
 
-def problem_for(dataset, combination: Combination, settings: CompareSettings) -> FitProblem:
-    """The fit problem a comparison with ``settings`` solves for ``combination``."""
+def problem_for(dataset, combination: Combination, settings: CompareSettings,
+                start: Optional[Mapping[str, float]] = None) -> FitProblem:
+    """The fit problem a comparison with ``settings`` solves for ``combination`` (``start``:
+    start values instead of the preset, see :class:`~musclebench.fit.problem.FitProblem`)."""
     return FitProblem(
         dataset, combination,
         fit=[n for n in settings.fit if n in combination.specs()] if settings.fit else None,
         fix={k: v for k, v in settings.fix if k in combination.specs()},
         switching=settings.switching, window=settings.window, weighting=settings.weighting,
         bounds={n: (lo, hi) for n, lo, hi in settings.bounds if n in combination.specs()},
+        start=start,
     )
 
 
-def fit_combination(dataset, combination: Combination, settings: CompareSettings) -> FitResult:
-    """Fit one combination; every failure becomes a ``failed`` result with its reason."""
+def fit_combination(dataset, combination: Combination, settings: CompareSettings,
+                    start: Optional[Mapping[str, float]] = None) -> FitResult:
+    """Fit one combination; every failure becomes a ``failed`` result with its reason.
+    ``start``: start values of start 0 instead of the preset (a warm start)."""
     try:
-        problem = problem_for(dataset, combination, settings)
+        problem = problem_for(dataset, combination, settings, start)
         res = fit_problem(problem, starts=settings.starts, seed=settings.seed,
                           max_nfev=settings.max_nfev)
         if not res.ok and "law code raised" in res.message:  # name where the code came from

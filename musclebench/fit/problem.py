@@ -94,13 +94,19 @@ class FitProblem:
         ``"trial"`` (default) or ``"point"``, see the module docstring.
     max_steps
         Step budget of every ICE (a parameter vector needing more is a failed evaluation).
+    bounds
+        ``{name: (lower, upper)}``: narrower fit ranges, over the dataset's ``[fit_bounds]``.
+    start
+        ``{name: value}``: start values of free parameters (switching times included) instead
+        of the preset and nominal ones, e.g. an earlier optimum (clipped to the bounds).
     """
 
     def __init__(self, dataset, combination: Combination, fit: Optional[Sequence[str]] = None,
                  fix: Optional[Mapping[str, float]] = None, switching: str = "per-trial",
                  window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
                  max_steps: int = MAX_STEPS,
-                 bounds: Optional[Mapping[str, tuple[float, float]]] = None):
+                 bounds: Optional[Mapping[str, tuple[float, float]]] = None,
+                 start: Optional[Mapping[str, float]] = None):
         _check_modes(switching, weighting)
         self.dataset = dataset
         trials = tuple(dataset.trials)
@@ -128,7 +134,7 @@ class FitProblem:
         ranges = dict(getattr(dataset, "fit_bounds", {}) or {})
         ranges.update(bounds or {})
         self._build(combination, base, names, setups, [t.force for t in trials], switching,
-                    window, weighting, max_steps, ranges)
+                    window, weighting, max_steps, ranges, start)
 
     @classmethod
     def from_trials(cls, combination: Combination, base: ModelParameters,
@@ -158,7 +164,8 @@ class FitProblem:
     def _build(self, combination: Combination, base: ModelParameters, names: Sequence[str],
                setups: Sequence[TrialSetup], data: Sequence[np.ndarray], switching: str,
                window: tuple[float, float], weighting: str, max_steps: int,
-               ranges: Optional[Mapping[str, tuple[float, float]]] = None) -> None:
+               ranges: Optional[Mapping[str, tuple[float, float]]] = None,
+               start: Optional[Mapping[str, float]] = None) -> None:
         self.combination = combination
         self.switching = switching
         self.window = (float(window[0]), float(window[1]))
@@ -186,6 +193,10 @@ class FitProblem:
         self.fit_bounds = {p.name: (p.lower, p.upper) for p in free if p.name in (ranges or {})}
         self.n_model = len(free)
         free += switching_parameters(setups, switching, self.window)
+        if start:  # start values other than the preset (a warm start), kept within the bounds
+            free = [FreeParameter(p.name, min(max(float(start[p.name]), p.lower), p.upper),
+                                  p.lower, p.upper, p.unit, p.trial, p.kind)
+                    if p.name in start else p for p in free]
         self.forward = ForwardModel(combination, base, setups, free, max_steps=max_steps)
         self.free: list[FreeParameter] = self.forward.free
         self.names = self.forward.names

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import FitError
-from .fit.optimise import STOPS
+from .fit.optimise import CRITERIA, STOPS
 
 if TYPE_CHECKING:
     from .fit.optimise import FitResult
@@ -114,6 +114,9 @@ def well_formed(res: FitResult, comb: Combination) -> bool:
               and isinstance(res.start_stops, list)
               and all(x in STOPS for x in res.start_stops)
               and len(res.start_stops) in (0, len(res.start_sse))
+              and isinstance(res.start_criteria, list)
+              and all(x in CRITERIA for x in res.start_criteria)
+              and len(res.start_criteria) in (0, len(res.start_sse))
               and isinstance(res.at_bound, dict)
               and all(n in res.free and b in ("lower", "upper") for n, b in res.at_bound.items())
               and isinstance(res.residual_rho, dict)

@@ -105,8 +105,10 @@ def test_stop_reasons_budget_and_converged():
                                      switching="fixed")
     short = fit_problem(problem, starts=1, max_nfev=2)
     assert short.start_stops == ["budget"] and short.n_converged == 0
+    assert short.start_criteria == ["budget"]
     full = fit_problem(problem, starts=2, max_nfev=60)
     assert full.start_stops == ["converged", "converged"]
+    assert set(full.start_criteria) <= {"gtol", "ftol", "xtol", "ftol+xtol"}
     assert full.n_best_converged == 2
     assert full.values["ce.A_rel0"] == pytest.approx(0.12, rel=1e-2)
 

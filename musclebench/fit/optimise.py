@@ -45,6 +45,10 @@ REPLACEMENT_DRAWS = 10
 #: the evaluation budget ran out first (``budget``: not an optimum), or it failed (``failed``:
 #: the optimiser raised, or its final point cannot be simulated).
 STOPS = ("converged", "budget", "failed")
+#: The test that stopped a start: SciPy's gtol (first-order optimality), ftol (relative change
+#: of the cost), xtol (relative step), both of the last two, the evaluation budget, or none
+#: (a failed start, or nothing to optimise).
+CRITERIA = ("gtol", "ftol", "xtol", "ftol+xtol", "budget", "none")
 #: A fitted value within this fraction of its bound range from a bound is at that bound.
 BOUND_RTOL = 1e-6
 
@@ -68,6 +72,7 @@ class FitResult:
     n_best: int = 0
     n_rejected: int = 0  # start points that could not be simulated (replaced by others)
     start_stops: list[str] = field(default_factory=list)  # why each start stopped, see STOPS
+    start_criteria: list[str] = field(default_factory=list)  # which test stopped it, CRITERIA
     at_bound: dict[str, str] = field(default_factory=dict)  # parameter -> "lower" / "upper"
     residual_rho: dict[str, float] = field(default_factory=dict)  # trial -> lag-1 autocorr.
     n_eff: float = math.nan  # effective sample size of this fit's residuals
@@ -302,9 +307,11 @@ class _Starts:
         self.best: Optional[tuple[float, Any]] = None
         self.previous = previous
         self.extra_drawn = previous.n_extra_drawn if previous is not None else 0
+        self.criteria: list[str] = []
         if previous is not None:
             self.sse = list(previous.start_sse)
             self.stops = list(previous.start_stops)
+            self.criteria = list(previous.start_criteria)
             self.nfev = previous.nfev
             self.rejected = previous.n_rejected
             if not previous.ok:
@@ -346,11 +353,12 @@ class _Starts:
             best_so_far = min(best_so_far, self.previous.sse)
         if sse < best_so_far:
             self.best = (sse, res)
-        return self._record(sse, _stop_reason(res))
+        return self._record(sse, _stop_reason(res), _criterion(res))
 
-    def _record(self, sse: float, stop: str) -> str:
+    def _record(self, sse: float, stop: str, criterion: str = "none") -> str:
         self.sse.append(sse)
         self.stops.append(stop)
+        self.criteria.append(criterion)
         return stop
 
     def result(self) -> FitResult:
@@ -359,7 +367,8 @@ class _Starts:
         seconds = time.perf_counter() - self.t0 + (prev.seconds if prev is not None else 0.0)
         common = dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
                       n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
-                      start_stops=self.stops, nfev=self.nfev, seconds=seconds,
+                      start_stops=self.stops, start_criteria=self.criteria, nfev=self.nfev,
+                      seconds=seconds,
                       n_extra_drawn=self.extra_drawn)
         if self.best is None and (prev is None or not prev.ok):
             reason = self.reasons[0] if self.reasons else "no start could be simulated"
@@ -412,6 +421,16 @@ def residual_structure(problem: FitProblem, x: np.ndarray) -> tuple[dict[str, fl
         rho[trial.label] = criteria.lag1_autocorrelation(e)
         n_eff += criteria.effective_size(e.size, rho[trial.label])
     return rho, n_eff
+
+
+def _criterion(res) -> str:
+    """Which of SciPy's tests stopped a start (see ``CRITERIA``)."""
+    if res is None:
+        return "none"
+    if getattr(res, "aborted", False):
+        return "budget"
+    return {0: "budget", 1: "gtol", 2: "ftol", 3: "xtol", 4: "ftol+xtol"}.get(
+        getattr(res, "status", -1), "none")
 
 
 def _stop_reason(res) -> str:

@@ -165,10 +165,16 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
             lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {se} |")
         stops = {s: res.start_stops.count(s) for s in ("converged", "budget", "failed")
                  if s in res.start_stops}
+        crit = {c: res.start_criteria.count(c) for c in ("gtol", "ftol", "xtol", "ftol+xtol")
+                if c in res.start_criteria}
+        if crit:
+            stops["converged"] = f"{stops.get('converged', 0)} converged (" + ", ".join(
+                f"{v} by {k}" for k, v in crit.items()) + ")"  # type: ignore[assignment]
         if res.start_sse:
             waterfall = ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))
             lines += ["", f"Starts: {res.n_starts} ("
-                      + ", ".join(f"{v} {k}" for k, v in stops.items())
+                      + ", ".join(v if isinstance(v, str) else f"{v} {k}"
+                                  for k, v in stops.items())
                       + (f"; {res.n_rejected} start points could not be simulated"
                          if res.n_rejected else "")
                       + f"); sorted final SSE: {waterfall}"]

@@ -57,10 +57,10 @@ class BootstrapResult:
         if not won:
             return {}
         keys = won if role is None else [w.split("/")[ROLES.index(role)] for w in won]
-        out: dict[str, float] = {}
+        counts: dict[str, int] = {}
         for k in keys:
-            out[k] = out.get(k, 0.0) + 1.0 / len(won)
-        return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+            counts[k] = counts.get(k, 0) + 1
+        return {k: c / len(won) for k, c in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))}
 
     def to_dict(self) -> dict[str, Any]:
         return {"analysis": "residual block bootstrap of the verdict",

@@ -25,7 +25,7 @@ import numpy as np
 from .comparison import Ranking, fit_combination, problem_for, rank_rows
 from .data.dataset import Dataset, Trial
 from .errors import FitError
-from .executors import run_tasks
+from .executors import counting, run_tasks
 from .fit import criteria
 from .fit.optimise import FitResult
 from .model.combination import Combination
@@ -164,18 +164,12 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
             warm = ranking.results[name].values
             tasks.append((fit_combination, (ds, by_name[name], settings, warm)))
             keys.append((r, name))
-    count = [0]
-
-    def done(i: int, res: FitResult) -> None:
-        count[0] += 1
-        if progress:
-            progress(count[0], len(tasks), res)
-
     def lost(i: int, reason: str) -> FitResult:
         c = by_name[keys[i][1]]
         return FitResult(c.name, c.key, "failed", message=reason)
 
-    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
+                        on_done=counting(progress, len(tasks)), on_error=lost,
                         timeout=fit_timeout, isolate=isolate)
     out = BootstrapResult(dataset.name, gen.combination, names, int(seed))
     per_rep: list[list[FitResult]] = [[] for _ in reps]

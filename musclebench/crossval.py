@@ -21,7 +21,7 @@ from typing import Any, Callable, Optional, Sequence
 
 from .comparison import CompareSettings, fit_combination
 from .errors import FitError, MusclebenchError
-from .executors import run_tasks
+from .executors import counting, run_tasks
 from .fit.optimise import fit_problem
 from .fit.problem import FitProblem
 from .model.combination import Combination
@@ -135,17 +135,11 @@ def cross_validate(dataset, combos: Sequence[Combination], settings: CompareSett
         raise FitError("cross-validation needs at least two trials")
     tasks = [(cv_fold, (dataset, c, t.id, settings)) for c in combos for t in dataset.trials]
     keys = [(c.name, t.id) for c in combos for t in dataset.trials]
-    count = [0]
-
-    def done(i: int, r: FoldResult) -> None:
-        count[0] += 1
-        if progress:
-            progress(count[0], len(tasks), r)
-
     def lost(i: int, reason: str) -> FoldResult:
         return FoldResult(keys[i][0], keys[i][1], "failed", reason)
 
-    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
+    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
+                        on_done=counting(progress, len(tasks)), on_error=lost,
                         timeout=fit_timeout, isolate=isolate)
     out = CVResult(dataset.name)
     for (name, _), r in zip(keys, results):

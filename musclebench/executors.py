@@ -36,6 +36,20 @@ class TaskFailure(MusclebenchError):
     """A task failed outside its own code (worker died, time limit) and no ``on_error`` is set."""
 
 
+def counting(progress: Optional[Callable[[int, int, Any], None]], total: int
+             ) -> Callable[[int, Any], None]:
+    """An ``on_done`` for :func:`run_tasks` that calls ``progress(done, total, result)`` in
+    completion order (``progress`` may be ``None``)."""
+    count = [0]
+
+    def done(i: int, result: Any) -> None:
+        count[0] += 1
+        if progress:
+            progress(count[0], total, result)
+
+    return done
+
+
 def run_tasks(tasks: Sequence[Task], jobs: int = 1, scheduler: Optional[str] = None,
               on_done: Optional[Callable[[int, Any], None]] = None, *,
               timeout: Optional[float] = None, isolate: bool = False,

@@ -112,3 +112,12 @@ def test_bootstrap_names_the_generating_activation_model(dataset):
     c = replicate_datasets(dataset, curves, 1, 5)
     assert all((x.force == y.force).all() for x, y in zip(a[1].trials, b[1].trials))
     assert not all((x.force == y.force).all() for x, y in zip(a[0].trials, c[0].trials))
+
+
+def test_cv_reports_progress_per_fold(dataset):
+    seen = []
+    cross_validate(dataset.subset(["a", "c"]), [mb.combination(*TRUTH.split("/"))],
+                   CompareSettings(starts=1, max_nfev=3),
+                   progress=lambda d, t, r: seen.append((d, t, r.held_out)))
+    assert [(d, t) for d, t, _ in seen] == [(1, 2), (2, 2)]
+    assert sorted(h for _, _, h in seen) == ["a", "c"]

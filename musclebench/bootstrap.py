@@ -29,10 +29,9 @@ from .executors import counting, run_tasks
 from .fit import criteria
 from .fit.optimise import FitResult
 from .model.combination import Combination
+from .verdict import ROLES
 
 __all__ = ["BootstrapResult", "block_resample", "replicate_datasets", "leading", "bootstrap"]
-
-ROLES = ("activation", "eccentric", "series")
 
 
 @dataclass

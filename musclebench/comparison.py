@@ -109,11 +109,16 @@ LEADING_DELTA = 10.0
 MAX_STARTS_FACTOR = 4
 
 
+def lead_delta(row: Mapping[str, Any]) -> Optional[float]:
+    """A ranking row's distance from the lead: corrected ΔAIC, the naive one if there is none."""
+    return row["delta_aic_eff"] if row["delta_aic_eff"] is not None else row["delta_aic"]
+
+
 def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareSettings) -> bool:
     """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``)."""
     if not res.ok or res.n_starts >= settings.max_starts or res.k == 0:
         return False
-    delta = row["delta_aic_eff"] if row["delta_aic_eff"] is not None else row["delta_aic"]
+    delta = lead_delta(row)
     return delta is not None and delta <= LEADING_DELTA and res.n_best_converged < AGREE
 
 
@@ -453,24 +458,24 @@ def compare(
                 and needs_more_starts(results[c.name], rows[c.name], settings)]
         if not more:
             break
-        pending = more
         tasks = [(extend_combination,
                   (dataset, c, settings, results[c.name],
                    min(settings.starts, settings.max_starts - results[c.name].n_starts)))
                  for c in more]
-        keep = {c.name: results[c.name] for c in more}
+        before = {c.name: results[c.name] for c in more}
 
-        def lost_extension(i: int, reason: str, keep=keep, more=more) -> FitResult:
-            res = keep[more[i].name]
+        def lost_extension(i: int, reason: str, before=before, more=more) -> FitResult:
+            res = before[more[i].name]
             res.message = (res.message + "; " if res.message else "") + \
                 f"further starts lost: {reason}"
-            exhausted.add(res.combination)
             return res
 
         total += len(more)
         run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost_extension,
                   timeout=fit_timeout or None, isolate=isolate,
                   scheduler_timeout=scheduler_timeout)
+        # a round that added no start (lost, failed, or no simulable point left) is the last
+        exhausted |= {c.name for c in more if results[c.name].n_starts <= before[c.name].n_starts}
     ordered = {c.name: results[c.name] for c in combos}
     return Ranking(dataset.name, dataset_hash, settings, ordered)
 

@@ -66,3 +66,21 @@ def test_extension_is_the_same_in_one_go_or_in_steps(dataset):
 def test_max_starts_below_starts_is_refused(dataset):
     with pytest.raises(mb.errors.FitError, match="--max-starts must be at least --starts"):
         compare(dataset, combos=_combos(), starts=4, max_starts=2)
+
+
+def test_a_round_that_adds_no_start_is_the_last(dataset, monkeypatch):
+    # further starts that always fail must not be retried round after round
+    import musclebench.comparison as comparison
+
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        raise RuntimeError("no simulable point")
+
+    monkeypatch.setattr(comparison, "extend_fit", failing)
+    r = compare(dataset, combos=_combos(), starts=2, max_starts=8, max_nfev=2,
+                switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
+    truth = r.results[TRUTH]
+    assert len(calls) == 1 and truth.n_starts == 2
+    assert "further starts failed: no simulable point" in truth.message

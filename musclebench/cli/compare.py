@@ -162,9 +162,10 @@ def run(args) -> int:
     if args.bootstrap:
         from ..bootstrap import bootstrap, leading
 
-        n_fits = args.bootstrap * len(leading(ranking))
+        n_leading = len(leading(ranking))
+        n_fits = args.bootstrap * n_leading
         print(f"musclebench: bootstrap: {n_fits} fits ({args.bootstrap} replicates x "
-              f"{len(leading(ranking))} leading combinations)", file=sys.stderr)
+              f"{n_leading} leading combinations)", file=sys.stderr)
         ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
                                       seed=args.seed, jobs=jobs, scheduler=args.scheduler,
                                       progress=Progress(n_fits),
@@ -229,11 +230,9 @@ def _warn_unconverged(ranking) -> None:
     """Say so on stderr when few starts agree (a multimodal landscape), or the best start hit
     the budget, for a fit that could change the leading group (corrected ΔAIC ≤
     ``musclebench.comparison.LEADING_DELTA``)."""
-    from ..comparison import LEADING_DELTA
+    from ..comparison import LEADING_DELTA, lead_delta
 
-    ok = [r for r in ranking.rows if r["status"] == "ok"
-          and (r["delta_aic_eff"] if r["delta_aic_eff"] is not None else r["delta_aic"])
-          <= LEADING_DELTA]
+    ok = [r for r in ranking.rows if r["status"] == "ok" and lead_delta(r) <= LEADING_DELTA]
     thin = [r["combination"] for r in ok
             if ranking.results[r["combination"]].n_starts > 1
             and ranking.results[r["combination"]].n_best * 2 <= ranking.results[r["combination"]].n_starts]

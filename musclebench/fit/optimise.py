@@ -348,12 +348,17 @@ class _Starts:
             self.reasons.append(err)
             return self._record(math.inf, "failed")
         sse = float(r @ r)
-        best_so_far = min([self.best[0]] if self.best else [], default=math.inf)
-        if self.previous is not None and self.previous.ok:
-            best_so_far = min(best_so_far, self.previous.sse)
-        if sse < best_so_far:
+        if sse < self._best_sse():
             self.best = (sse, res)
-        return self._record(sse, _stop_reason(res), _criterion(res))
+        criterion = _criterion(res)
+        return self._record(sse, _stop_reason(criterion), criterion)
+
+    def _best_sse(self) -> float:
+        """The lowest SSE so far, the earlier fit's included."""
+        best = self.best[0] if self.best else math.inf
+        if self.previous is not None and self.previous.ok:
+            best = min(best, self.previous.sse)
+        return best
 
     def _record(self, sse: float, stop: str, criterion: str = "none") -> str:
         self.sse.append(sse)
@@ -393,13 +398,12 @@ class _Starts:
             at_bound: dict[str, str] = {}
             stderr: dict[str, Optional[float]] = {}
             correlated: list[tuple[str, str, float]] = []
-            if res is None:
-                xb = problem.x0
-            else:
-                xb = obj_vector(problem, res.params)
+            xb = problem.x0 if res is None else obj_vector(problem, res.params)
+            r, err = problem.safe_residuals(xb)
+            if res is not None:
                 at_bound = bound_hits(problem, xb)
-                stderr, correlated = _uncertainties(problem, xb, sse, at_bound)
-            rho, n_eff = residual_structure(problem, xb)
+                stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound)
+            rho, n_eff = residual_structure(problem, r, err)
             fields = dict(values=problem.values(xb), stderr=stderr, correlated=correlated,
                           at_bound=at_bound, residual_rho=rho, n_eff=n_eff)
         n_best = sum(1 for s in self.sse
@@ -408,10 +412,11 @@ class _Starts:
                          **fields, **common)
 
 
-def residual_structure(problem: FitProblem, x: np.ndarray) -> tuple[dict[str, float], float]:
-    """Lag-1 autocorrelation of each trial's residuals at x and the effective sample size
-    Σ n_i (1 − ρ_i)/(1 + ρ_i) (:func:`musclebench.fit.criteria.effective_size`)."""
-    r, err = problem.safe_residuals(x)
+def residual_structure(problem: FitProblem, r: np.ndarray, err: Optional[str] = None
+                       ) -> tuple[dict[str, float], float]:
+    """Lag-1 autocorrelation of each trial's residuals r (:meth:`FitProblem.safe_residuals`,
+    with its error) and the effective sample size Σ n_i (1 − ρ_i)/(1 + ρ_i)
+    (:func:`musclebench.fit.criteria.effective_size`)."""
     if err:
         return {}, math.nan
     rho: dict[str, float] = {}
@@ -433,13 +438,11 @@ def _criterion(res) -> str:
         getattr(res, "status", -1), "none")
 
 
-def _stop_reason(res) -> str:
-    """``converged`` if SciPy's least_squares stopped on ftol, xtol or gtol (status 1-4);
-    ``budget`` if the evaluation budget ran out (status 0, or lmfit aborted at max_nfev)."""
-    if getattr(res, "aborted", False):
-        return "budget"
-    status = getattr(res, "status", 0)
-    return "converged" if status in (1, 2, 3, 4) else "budget" if status == 0 else "failed"
+def _stop_reason(criterion: str) -> str:
+    """``converged`` for SciPy's gtol, ftol or xtol; ``budget``; else ``failed``."""
+    if criterion in ("gtol", "ftol", "xtol", "ftol+xtol"):
+        return "converged"
+    return "budget" if criterion == "budget" else "failed"
 
 
 def bound_hits(problem: FitProblem, x: np.ndarray) -> dict[str, str]:
@@ -459,7 +462,8 @@ def obj_vector(problem: FitProblem, params: lmfit.Parameters) -> np.ndarray:
     return np.array([params[lmfit_name(n)].value for n in problem.names])
 
 
-def _uncertainties(problem: FitProblem, x: np.ndarray, sse: float, at_bound: dict[str, str]
+def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Optional[str],
+                   sse: float, at_bound: dict[str, str]
                    ) -> tuple[dict[str, Optional[float]], list[tuple[str, str, float]]]:
     """Standard errors and strong correlations at the optimum x, from the Jacobian.
 
@@ -472,10 +476,7 @@ def _uncertainties(problem: FitProblem, x: np.ndarray, sse: float, at_bound: dic
     correlated: list[tuple[str, str, float]] = []
     inner = [j for j, n in enumerate(names) if n not in at_bound]
     dof = problem.n_points - len(names)
-    if not inner or dof <= 0:
-        return stderr, correlated
-    r0, err = problem.safe_residuals(x)
-    if err:
+    if not inner or dof <= 0 or err:
         return stderr, correlated
     J = problem.jacobian(x, r0)[:, inner]
     scale = np.sqrt(np.sum(J * J, axis=0))

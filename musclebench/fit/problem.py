@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 from typing import Mapping, Optional, Sequence
 
 import numpy as np
@@ -55,8 +56,7 @@ def _narrowed(free: list[FreeParameter], ranges: Mapping[str, tuple[float, float
         if lo < p.lower or hi > p.upper:
             raise ParameterError(f"fit range of {p.name}: [{lo:g}, {hi:g}] is not within its "
                                  f"bounds [{p.lower:g}, {p.upper:g}]")
-        out.append(FreeParameter(p.name, min(max(p.value, lo), hi), lo, hi, p.unit, p.trial,
-                                 p.kind))
+        out.append(replace(p, value=min(max(p.value, lo), hi), lower=lo, upper=hi))
     return out
 
 
@@ -194,8 +194,7 @@ class FitProblem:
         self.n_model = len(free)
         free += switching_parameters(setups, switching, self.window)
         if start:  # start values other than the preset (a warm start), kept within the bounds
-            free = [FreeParameter(p.name, min(max(float(start[p.name]), p.lower), p.upper),
-                                  p.lower, p.upper, p.unit, p.trial, p.kind)
+            free = [replace(p, value=min(max(float(start[p.name]), p.lower), p.upper))
                     if p.name in start else p for p in free]
         self.forward = ForwardModel(combination, base, setups, free, max_steps=max_steps)
         self.free: list[FreeParameter] = self.forward.free

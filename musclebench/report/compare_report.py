@@ -73,6 +73,27 @@ CV_COLUMNS = ("cv_rank", "combination", "cv_rmse_N", "folds", "failed_folds", "w
               "message")
 
 
+def _stops_summary(res) -> str:
+    """``3 converged (2 by xtol, 1 by gtol), 1 budget; 2 start points could not be
+    simulated``."""
+    parts = []
+    for stop in ("converged", "budget", "failed"):
+        n = res.start_stops.count(stop)
+        if not n:
+            continue
+        text = f"{n} {stop}"
+        if stop == "converged":
+            crit = [f"{res.start_criteria.count(c)} by {c}" for c in ("gtol", "ftol", "xtol",
+                                                                       "ftol+xtol")
+                    if c in res.start_criteria]
+            text += f" ({', '.join(crit)})" if crit else ""
+        parts.append(text)
+    out = ", ".join(parts)
+    if res.n_rejected:
+        out += f"; {res.n_rejected} start points could not be simulated"
+    return out
+
+
 def _f(v, fmt=".4g") -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
@@ -163,21 +184,9 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
             se = (f"at its {res.at_bound[n]} bound" if n in res.at_bound
                   else _f(res.stderr.get(n), '.3g'))
             lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {se} |")
-        stops = {s: res.start_stops.count(s) for s in ("converged", "budget", "failed")
-                 if s in res.start_stops}
-        crit = {c: res.start_criteria.count(c) for c in ("gtol", "ftol", "xtol", "ftol+xtol")
-                if c in res.start_criteria}
-        if crit:
-            stops["converged"] = f"{stops.get('converged', 0)} converged (" + ", ".join(
-                f"{v} by {k}" for k, v in crit.items()) + ")"  # type: ignore[assignment]
         if res.start_sse:
-            waterfall = ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))
-            lines += ["", f"Starts: {res.n_starts} ("
-                      + ", ".join(v if isinstance(v, str) else f"{v} {k}"
-                                  for k, v in stops.items())
-                      + (f"; {res.n_rejected} start points could not be simulated"
-                         if res.n_rejected else "")
-                      + f"); sorted final SSE: {waterfall}"]
+            lines += ["", f"Starts: {res.n_starts} ({_stops_summary(res)}); sorted final SSE: "
+                      + ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))]
         if res.correlated:
             lines += ["", "Poorly identifiable (|correlation| ≥ 0.95): " + "; ".join(
                 f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]

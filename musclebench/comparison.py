@@ -55,6 +55,9 @@ class CompareSettings:
     #: adaptive multi-start budget: at most this many starts per combination (= ``starts``:
     #: no adaptive starts); see :func:`compare`
     max_starts: int = 4 * DEFAULT_STARTS
+    #: which fits the adaptive multi-start extends: ``"leading"`` (those that could change the
+    #: leading group) or ``"all"``
+    extend: str = "leading"
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -118,8 +121,12 @@ def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareS
     """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``)."""
     if not res.ok or res.n_starts >= settings.max_starts or res.k == 0:
         return False
+    if res.n_best_converged >= AGREE:
+        return False
+    if settings.extend == "all":
+        return True
     delta = lead_delta(row)
-    return delta is not None and delta <= LEADING_DELTA and res.n_best_converged < AGREE
+    return delta is not None and delta <= LEADING_DELTA
 
 
 def extend_combination(dataset, combination: Combination, settings: CompareSettings,
@@ -307,6 +314,7 @@ def compare(
     fix: Optional[Mapping[str, float]] = None,
     bounds: Optional[Mapping[str, tuple[float, float]]] = None,
     max_starts: Optional[int] = None,
+    extend: str = "leading",
     max_nfev: int = 60,
     jobs: int = 1,
     scheduler: Optional[str] = None,
@@ -335,6 +343,9 @@ def compare(
         (corrected ΔAIC ≤ ``LEADING_DELTA``) and whose best SSE is not yet reached by ``AGREE``
         converged starts gets ``starts`` further starts, round after round, until none does
         or the budget is spent.
+    extend
+        ``"leading"`` (default): only fits within ``LEADING_DELTA`` of the best get further
+        starts; ``"all"``: every fit does (every optimum checked, at more cost).
     switching, window, weighting
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
@@ -373,7 +384,10 @@ def compare(
         max_nfev=int(max_nfev),
         bounds=tuple(sorted((n, float(lo), float(hi)) for n, (lo, hi) in (bounds or {}).items())),
         max_starts=int(max_starts) if max_starts is not None else MAX_STARTS_FACTOR * int(starts),
+        extend=extend,
     )
+    if settings.extend not in ("leading", "all"):
+        raise FitError(f"--extend must be 'leading' or 'all', got {extend!r}")
     if settings.max_starts < settings.starts:
         raise FitError(f"--max-starts must be at least --starts ({settings.starts}), "
                        f"got {settings.max_starts}")

@@ -50,9 +50,11 @@ class FreeParameter:
 
 
 #: Relative forward-difference step of model parameters (× max(|x|, 1e-3 · bound range)).
-FD_REL_STEP = 1e-7
+#: About sqrt(RTOL): the forces carry the integrator's error (~RTOL), so a smaller step turns
+#: it into Jacobian noise that stalls the optimiser (docs/fitting.md, "When a start converges").
+FD_REL_STEP = 1e-4
 #: Forward-difference step of switching times [s].
-FD_SWITCH_STEP = 1e-6
+FD_SWITCH_STEP = 1e-5
 
 
 class ForwardModel:

@@ -35,9 +35,10 @@ def test_stops_early_on_an_easy_problem(dataset):
 
 
 def test_keeps_going_while_starts_do_not_converge(dataset):
-    # a budget of 2 evaluations per start: no start converges, so the leading fit gets further
-    # starts, round after round, up to the budget; the far-behind one gets none
-    r = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=2,
+    # a budget of 1 evaluation per run: no run takes a step, so no start converges, and the
+    # leading fit gets further starts, round after round, up to the budget; the far-behind one
+    # gets none
+    r = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=1,
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=2)
     truth = r.results[TRUTH]
     assert truth.n_starts == 7 and truth.n_converged == 0
@@ -49,6 +50,11 @@ def test_keeps_going_while_starts_do_not_converge(dataset):
     off = compare(dataset, combos=_combos(), starts=2, max_starts=2, max_nfev=2,
                   switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
     assert off.results[TRUTH].n_starts == 2
+    # extend="all": the far-behind fit is extended as well
+    every = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=1,
+                    switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1,
+                    extend="all")
+    assert every.results[OTHER].n_starts == 7 and every.results[TRUTH].n_starts == 7
 
 
 def test_extension_is_the_same_in_one_go_or_in_steps(dataset):

@@ -35,7 +35,8 @@ def test_output_directory(cli_run):
     proc, out = cli_run
     assert proc.returncode == 0, proc.stderr
     for name in ("ranking.csv", "ranking.json", "parameters.csv", "report.md",
-                 "figures/ranking.png", "figures/hatze__haeufle2014__haeufle2014.png",
+                 "figures/ranking.png", "figures/waterfall.png",
+                 "figures/hatze__haeufle2014__haeufle2014.png",
                  "fits/hatze__haeufle2014__haeufle2014.json"):
         assert (out / name).is_file(), name
     for png in (out / "figures").glob("*.png"):
@@ -63,6 +64,7 @@ def test_output_directory(cli_run):
     assert "ce.F_max" in {r["parameter"] for r in params if r["fitted"] == "False"}
     report = (out / "report.md").read_text()
     assert "hatze/haeufle2014/haeufle2014" in report and "figures/ranking.png" in report
+    assert "figures/waterfall.png" in report
     assert ds.sha256() in report
 
 

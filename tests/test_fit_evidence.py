@@ -8,7 +8,7 @@ import pytest
 
 import musclebench as mb
 from musclebench.comparison import rank_rows
-from musclebench.fit import criteria
+from musclebench.fit import criteria, optimise
 from musclebench.fit.optimise import fit_problem
 from musclebench.fit.problem import FitProblem
 from musclebench.forward import TrialSetup, forces_at
@@ -103,7 +103,7 @@ def test_stop_reasons_budget_and_converged():
     data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
     problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
                                      switching="fixed")
-    short = fit_problem(problem, starts=1, max_nfev=2)
+    short = fit_problem(problem, starts=1, max_nfev=1)  # no run can take a step
     assert short.start_stops == ["budget"] and short.n_converged == 0
     assert short.start_criteria == ["budget"]
     full = fit_problem(problem, starts=2, max_nfev=60)
@@ -111,6 +111,29 @@ def test_stop_reasons_budget_and_converged():
     assert set(full.start_criteria) <= {"gtol", "ftol", "xtol", "ftol+xtol"}
     assert full.n_best_converged == 2
     assert full.values["ce.A_rel0"] == pytest.approx(0.12, rel=1e-2)
+
+
+def test_a_start_converges_only_when_a_restart_cannot_improve_it(monkeypatch):
+    # SciPy's step test made so loose that its first run stops far from the optimum: that
+    # run alone is not an optimum; the restarts carry it there and then show it converged
+    comb = mb.combination(*HATZE)
+    p = comb.parameters("piglet")
+    setups = _setups(5e-3)[:1]
+    truth = p.replace({"ce.A_rel0": 0.12})
+    rng = np.random.default_rng(2)
+    data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
+    problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
+                                     switching="fixed")
+    reference = fit_problem(problem, starts=1)
+    monkeypatch.setattr(optimise, "XTOL", 0.3)
+    monkeypatch.setattr(optimise, "RESTARTS", 0)
+    single = fit_problem(problem, starts=1)
+    assert single.start_criteria == ["xtol"] and single.start_stops == ["budget"]
+    assert single.sse > reference.sse * (1 + 1e-3)  # SciPy stopped it far from the optimum
+    monkeypatch.setattr(optimise, "RESTARTS", 20)
+    restarted = fit_problem(problem, starts=1)
+    assert restarted.start_stops == ["converged"]
+    assert restarted.sse == pytest.approx(reference.sse, rel=1e-5)
 
 
 def test_fit_pushed_against_a_bound_is_flagged_with_errors_for_the_rest():

@@ -51,6 +51,9 @@ def register(sub) -> None:
                    help="adaptive multi-start budget: fits that could change the leading group "
                         "get further starts until 3 converged starts agree, up to N starts "
                         "(default 4 x --starts; = --starts: off)")
+    p.add_argument("--extend", choices=("leading", "all"), default="leading",
+                   help="which fits the adaptive multi-start extends: those within corrected "
+                        "dAIC 10 of the best (default) or all")
     p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
     p.add_argument("--max-nfev", type=int, default=60, help="evaluations per start (default 60)")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
@@ -144,7 +147,7 @@ def run(args) -> int:
         dataset, combos=combos, starts=args.starts, seed=args.seed, switching=args.switching,
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting, fit=args.fit,
         fix=parse_assignments(args.fix, "--fix"), bounds=_parse_bounds(args.bounds),
-        max_nfev=args.max_nfev, max_starts=args.max_starts, jobs=jobs,
+        max_nfev=args.max_nfev, max_starts=args.max_starts, extend=args.extend, jobs=jobs,
         scheduler=args.scheduler, output=args.output, resume=args.resume,
         progress=Progress(len(combos)), fit_timeout=args.fit_timeout or None,
         scheduler_timeout=args.scheduler_timeout, isolate=True,

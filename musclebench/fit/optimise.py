@@ -34,20 +34,29 @@ DEFAULT_STARTS = 4
 #: Starts whose SSE is within this relative distance of the best count as reaching the optimum.
 SAME_OPTIMUM_RTOL = 1e-3
 #: Convergence tolerances of scipy's least_squares (relative change of cost / of x).
+#: Its tests alone do not show an optimum here: on autocorrelated, ill-conditioned problems its
+#: trust region collapses (xtol) far from one, so a start converges only when a fresh run from
+#: its end point (a new trust region) lowers the SSE by at most ``STATIONARY_RTOL`` of it.
 FTOL = 1e-8
 XTOL = 1e-8
 GTOL = 1e-8
+#: A restart that lowers the SSE by at most this fraction of it shows the start has converged.
+STATIONARY_RTOL = 1e-5
+#: Fresh runs allowed after the first (each with ``max_nfev`` evaluations) to show convergence.
+RESTARTS = 4
 #: Correlations above this (absolute) flag a parameter pair as poorly identifiable.
 CORRELATION_FLAG = 0.95
 #: Replacement start points drawn per requested start when start points cannot be simulated.
 REPLACEMENT_DRAWS = 10
-#: Why a start stopped: a convergence criterion of SciPy's least_squares held (``converged``),
-#: the evaluation budget ran out first (``budget``: not an optimum), or it failed (``failed``:
-#: the optimiser raised, or its final point cannot be simulated).
+#: Why a start stopped: a restart from its end point did not lower the SSE (``converged``:
+#: see ``STATIONARY_RTOL``), it was still improving when its restarts ran out (``budget``:
+#: not an optimum), or it failed (``failed``: the optimiser raised, or its final point cannot
+#: be simulated).
 STOPS = ("converged", "budget", "failed")
-#: The test that stopped a start: SciPy's gtol (first-order optimality), ftol (relative change
-#: of the cost), xtol (relative step), both of the last two, the evaluation budget, or none
-#: (a failed start, or nothing to optimise).
+#: The test that stopped the last run of a start: SciPy's gtol (first-order optimality), ftol
+#: (relative change of the cost), xtol (relative step), both of the last two, the evaluation
+#: budget, or none (a failed start, or nothing to optimise). A start still improving when its
+#: restarts ran out stops at ``budget`` whatever its last run's test.
 CRITERIA = ("gtol", "ftol", "xtol", "ftol+xtol", "budget", "none")
 #: A fitted value within this fraction of its bound range from a bound is at that bound.
 BOUND_RTOL = 1e-6
@@ -231,8 +240,8 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     seed
         User seed; combined with the combination name.
     max_nfev
-        Residual evaluations allowed per start (each Jacobian counts as one evaluation in
-        scipy's budget).
+        Residual evaluations allowed per run of the local optimiser (each Jacobian counts as
+        one evaluation in scipy's budget); a start is up to ``1 + RESTARTS`` runs.
 
     Returns
     -------
@@ -334,24 +343,34 @@ class _Starts:
         if not problem.free:
             self.best = (float(r0 @ r0), None)
             return self._record(float(r0 @ r0), "converged")  # nothing to optimise
-        mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
-        try:
-            res = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev, x_scale="jac",
-                                     ftol=FTOL, xtol=XTOL, gtol=GTOL)
-        except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
-            self.reasons.append(str(exc))
-            return self._record(math.inf, "failed")
+        # Runs until a restart from the end point (a fresh trust region) shows no real
+        # progress left. If a restart fails, the start ends at the previous run's point,
+        # which is simulable but not shown to be an optimum.
+        sse, criterion, res, stop = math.inf, "none", None, ""
+        for run in range(1 + RESTARTS):
+            ftol = FTOL if run == 0 else 0.1 * STATIONARY_RTOL  # a restart only tests
+            mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
+            try:
+                new = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev,
+                                         x_scale="jac", ftol=ftol, xtol=XTOL, gtol=GTOL)
+                xn = obj.vector(new.params)
+                r, err = problem.safe_residuals(xn)
+                if err:
+                    raise MusclebenchError(err)
+            except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
+                self.reasons.append(str(exc))
+                criterion, stop = "none", "failed"
+                break
+            previous, sse, criterion, x, res = sse, float(r @ r), _criterion(new), xn, new
+            if previous - sse <= STATIONARY_RTOL * sse:
+                stop = _stop_reason(criterion)
+                break
+        else:
+            stop = "budget"  # still improving when the restarts ran out
         self.nfev += obj.nfev
-        xb = obj.vector(res.params)
-        r, err = problem.safe_residuals(xb)
-        if err:
-            self.reasons.append(err)
-            return self._record(math.inf, "failed")
-        sse = float(r @ r)
-        if sse < self._best_sse():
+        if res is not None and sse < self._best_sse():
             self.best = (sse, res)
-        criterion = _criterion(res)
-        return self._record(sse, _stop_reason(criterion), criterion)
+        return self._record(sse, stop, criterion)
 
     def _best_sse(self) -> float:
         """The lowest SSE so far, the earlier fit's included."""
@@ -439,7 +458,8 @@ def _criterion(res) -> str:
 
 
 def _stop_reason(criterion: str) -> str:
-    """``converged`` for SciPy's gtol, ftol or xtol; ``budget``; else ``failed``."""
+    """``converged`` for SciPy's gtol, ftol or xtol of a run that its restart did not improve
+    on; ``budget``; else ``failed``."""
     if criterion in ("gtol", "ftol", "xtol", "ftol+xtol"):
         return "converged"
     return "budget" if criterion == "budget" else "failed"

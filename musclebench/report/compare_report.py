@@ -14,9 +14,10 @@ from typing import Optional
 import numpy as np
 
 from ..cli._common import format_csv
+from ..fit.optimise import STATIONARY_RTOL
 from ..fit.problem import FitProblem
 from ..model.combination import Combination
-from .figures import fit_figure, ranking_figure, save
+from .figures import fit_figure, ranking_figure, save, waterfall_figure
 from .files import atomic_write
 
 
@@ -57,7 +58,9 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
     keep = set(fig_names.values())
     if any(r["status"] == "ok" for r in ranking.rows):
         save(ranking_figure(ranking.rows), figs / "ranking.png")
-        keep.add("ranking.png")
+        save(waterfall_figure([ranking.results[r["combination"]] for r in ranking.rows]),
+             figs / "waterfall.png")
+        keep.update(("ranking.png", "waterfall.png"))
     for stale in figs.glob("*.png"):  # figures of an earlier run that this report does not show
         if stale.name not in keep:
             try:
@@ -170,7 +173,11 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
         lines += ["", "## Failed combinations", ""]
         lines += [f"- **{r['combination']}**: {r['message']}" for r in failed]
     if fig_names:
-        lines += ["", "![ranking](figures/ranking.png)", ""]
+        lines += ["", "![ranking](figures/ranking.png)", "",
+                  "Waterfall: the final SSE of every start relative to the fit's best. A start "
+                  "converged when a restart from its end point (a fresh trust region) lowered the "
+                  f"SSE by less than {STATIONARY_RTOL:g} of it; `budget`: still improving when its restarts ran "
+                  "out (not an optimum).", "", "![waterfall](figures/waterfall.png)", ""]
     lines += ["", "## Fitted parameters", ""]
     for r in ranking.rows:
         res = ranking.results[r["combination"]]

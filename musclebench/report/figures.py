@@ -68,6 +68,54 @@ def ranking_figure(rows: Sequence[dict]):
     return fig
 
 
+def waterfall_figure(results: Sequence) -> "object":
+    """Waterfall of every successful fit: the final SSE of each start, sorted, relative to the
+    fit's best (log scale), marked by why the start stopped; failed starts drawn at the top."""
+    plt = _plt()
+    from ..fit.optimise import SAME_OPTIMUM_RTOL
+
+    ok = [r for r in results if r.ok and r.start_sse]
+    cols = min(4, max(len(ok), 1))
+    rows = max(1, math.ceil(len(ok) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.4 * rows), squeeze=False,
+                             sharey=True)
+    styles = {"converged": dict(marker="o", color="C2"), "budget": dict(marker="s", color="C1",
+              mfc="none"), "failed": dict(marker="x", color="C3")}
+    top = 10.0
+    for ax, res in zip(axes.flat, ok):
+        order = sorted(range(len(res.start_sse)), key=lambda i: res.start_sse[i])
+        rel = [res.start_sse[i] / res.sse - 1.0 for i in order]
+        y = [min(max(v, 1e-7), top) if math.isfinite(v) else top for v in rel]
+        ax.plot(range(1, len(y) + 1), y, "-", color="0.7", lw=0.8)
+        for stop, style in styles.items():
+            pts = [(j + 1, y[j]) for j, i in enumerate(order) if res.start_stops[i] == stop]
+            if pts:
+                ax.plot(*zip(*pts), ls="none", ms=4, label=stop, **style)
+        ax.axhline(SAME_OPTIMUM_RTOL, color="k", lw=0.6, ls="--")
+        ax.set_yscale("log")
+        ax.set_ylim(5e-8, top * 2)
+        ax.set_title(res.combination, fontsize=7)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(ok):]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("SSE / best − 1", fontsize=8)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("start (sorted)", fontsize=8)
+    handles, labels = [], []
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, fontsize=7, loc="upper right")
+    fig.suptitle(f"Final SSE of every start (dashed: same optimum, {SAME_OPTIMUM_RTOL:g})",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def save(fig, path) -> None:
     """Save a figure atomically (format from the suffix)."""
     import io

@@ -198,6 +198,9 @@ class _Objective:
         self.cache: tuple[Optional[np.ndarray], Optional[np.ndarray]] = (None, None)
         self.failure: Optional[str] = None
         self.nfev = 0
+        # the lowest-SSE point evaluated without error: lmfit ends a run stopped by its budget at
+        # the *last* point evaluated, which may be a rejected trial step
+        self.best: tuple[float, Optional[np.ndarray]] = (math.inf, None)
 
     def vector(self, params: lmfit.Parameters) -> np.ndarray:
         return np.array([params[k].value for k in self.keys])
@@ -208,6 +211,8 @@ class _Objective:
         self.nfev += 1
         if err:
             self.failure = err
+        elif float(r @ r) < self.best[0]:
+            self.best = (float(r @ r), x)
         self.cache = (x, r)
         return r
 
@@ -353,7 +358,7 @@ class _Starts:
             try:
                 new = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev,
                                          x_scale="jac", ftol=ftol, xtol=XTOL, gtol=GTOL)
-                xn = obj.vector(new.params)
+                xn = obj.vector(new.params) if obj.best[1] is None else obj.best[1]
                 r, err = problem.safe_residuals(xn)
                 if err:
                     raise MusclebenchError(err)
@@ -369,7 +374,7 @@ class _Starts:
             stop = "budget"  # still improving when the restarts ran out
         self.nfev += obj.nfev
         if res is not None and sse < self._best_sse():
-            self.best = (sse, res)
+            self.best = (sse, x)
         return self._record(sse, stop, criterion)
 
     def _best_sse(self) -> float:
@@ -413,13 +418,13 @@ class _Starts:
                           at_bound=prev.at_bound, residual_rho=prev.residual_rho,
                           n_eff=prev.n_eff)
         else:
-            sse, res = self.best
+            sse, xbest = self.best
             at_bound: dict[str, str] = {}
             stderr: dict[str, Optional[float]] = {}
             correlated: list[tuple[str, str, float]] = []
-            xb = problem.x0 if res is None else obj_vector(problem, res.params)
+            xb = problem.x0 if xbest is None else xbest
             r, err = problem.safe_residuals(xb)
-            if res is not None:
+            if xbest is not None:
                 at_bound = bound_hits(problem, xb)
                 stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound)
             rho, n_eff = residual_structure(problem, r, err)
@@ -476,10 +481,6 @@ def bound_hits(problem: FitProblem, x: np.ndarray) -> dict[str, str]:
         elif hi - v <= tol:
             out[name] = "upper"
     return out
-
-
-def obj_vector(problem: FitProblem, params: lmfit.Parameters) -> np.ndarray:
-    return np.array([params[lmfit_name(n)].value for n in problem.names])
 
 
 def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Optional[str],

@@ -42,7 +42,8 @@ def test_keeps_going_while_starts_do_not_converge(dataset):
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=2)
     truth = r.results[TRUTH]
     assert truth.n_starts == 7 and truth.n_converged == 0
-    assert truth.start_stops == ["budget"] * 7 and len(truth.start_sse) == 7
+    assert set(truth.start_stops) <= {"budget", "abandoned"} and len(truth.start_sse) == 7
+    assert "budget" in truth.start_stops
     assert truth.sse == min(truth.start_sse)
     assert r.results[OTHER].n_starts == 2
     assert r.rows[0]["starts_at_best"].endswith("/7")

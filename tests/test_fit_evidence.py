@@ -136,6 +136,28 @@ def test_a_start_converges_only_when_a_restart_cannot_improve_it(monkeypatch):
     assert restarted.sse == pytest.approx(reference.sse, rel=1e-5)
 
 
+def test_starts_far_behind_the_best_are_abandoned_not_refined(monkeypatch):
+    comb = mb.combination(*HATZE)
+    p = comb.parameters("piglet")
+    setups = _setups(5e-3)[:1]
+    truth = p.replace({"ce.A_rel0": 0.12})
+    rng = np.random.default_rng(2)
+    data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
+    problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
+                                     switching="fixed")
+    # max_nfev 2: the first runs end short of the optimum, at different SSEs
+    normal = fit_problem(problem, starts=3, max_nfev=2)
+    assert "abandoned" not in normal.start_stops
+    monkeypatch.setattr(optimise, "ABANDON_RATIO", 1.0)  # anything behind the best
+    strict = fit_problem(problem, starts=3, max_nfev=2)
+    best = min(range(3), key=lambda i: strict.start_sse[i])
+    assert strict.start_stops[best] == "converged"
+    others = [strict.start_stops[i] for i in range(3) if i != best]
+    assert "abandoned" in others
+    # the lowest first run is refined first, so the optimum is the same
+    assert strict.sse == pytest.approx(normal.sse, rel=1e-6)
+
+
 def test_fit_pushed_against_a_bound_is_flagged_with_errors_for_the_rest():
     comb = mb.combination(*HATZE)
     p = comb.parameters("piglet").replace({"series.R_SE": 0.0})  # at its lower bound

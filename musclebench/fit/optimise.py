@@ -17,7 +17,7 @@ import math
 import time
 import zlib
 from dataclasses import asdict, dataclass, field
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import lmfit
 import numpy as np
@@ -44,15 +44,19 @@ GTOL = 1e-8
 STATIONARY_RTOL = 1e-5
 #: Fresh runs allowed after the first (each with ``max_nfev`` evaluations) to show convergence.
 RESTARTS = 4
+#: A start whose run ends above this multiple of the fit's best SSE so far is not refined
+#: further (``abandoned``): far worse than a start already found, it cannot become the best.
+ABANDON_RATIO = 1.5
 #: Correlations above this (absolute) flag a parameter pair as poorly identifiable.
 CORRELATION_FLAG = 0.95
 #: Replacement start points drawn per requested start when start points cannot be simulated.
 REPLACEMENT_DRAWS = 10
 #: Why a start stopped: a restart from its end point did not lower the SSE (``converged``:
-#: see ``STATIONARY_RTOL``), it was still improving when its restarts ran out (``budget``:
+#: see ``STATIONARY_RTOL``), it ended a run far above the best start (``abandoned``: see
+#: ``ABANDON_RATIO``), it was still improving when its restarts ran out (``budget``:
 #: not an optimum), or it failed (``failed``: the optimiser raised, or its final point cannot
 #: be simulated).
-STOPS = ("converged", "budget", "failed")
+STOPS = ("converged", "abandoned", "budget", "failed")
 #: The test that stopped the last run of a start: SciPy's gtol (first-order optimality), ftol
 #: (relative change of the cost), xtol (relative step), both of the last two, the evaluation
 #: budget, or none (a failed start, or nothing to optimise). A start still improving when its
@@ -190,12 +194,16 @@ def _sample(problem: FitProblem, n: int, seed: int, spread: float, include_prese
 
 
 class _Objective:
-    """Residual and Jacobian callables for lmfit, sharing the last residual evaluation."""
+    """Residual and Jacobian callables for lmfit over the runs of one start. The last residual
+    and the last Jacobian are kept: lmfit re-evaluates the final point of a run, and the next
+    run (a restart, see ``STATIONARY_RTOL``) begins there, so neither is simulated twice."""
 
     def __init__(self, problem: FitProblem):
         self.problem = problem
         self.keys = [lmfit_name(n) for n in problem.names]
-        self.cache: tuple[Optional[np.ndarray], Optional[np.ndarray]] = (None, None)
+        self.cache: tuple[Optional[np.ndarray], np.ndarray, Optional[str]] = (None, np.empty(0),
+                                                                              None)
+        self.jac_cache: tuple[Optional[np.ndarray], np.ndarray] = (None, np.empty((0, 0)))
         self.failure: Optional[str] = None
         self.nfev = 0
         # the lowest-SSE point evaluated without error: lmfit ends a run stopped by its budget at
@@ -205,23 +213,33 @@ class _Objective:
     def vector(self, params: lmfit.Parameters) -> np.ndarray:
         return np.array([params[k].value for k in self.keys])
 
-    def residual(self, params: lmfit.Parameters) -> np.ndarray:
-        x = self.vector(params)
+    def at(self, x: np.ndarray) -> tuple[np.ndarray, Optional[str]]:
+        """Residuals at x and the reason they are a penalty (``FitProblem.safe_residuals``)."""
+        cx, cr, cerr = self.cache
+        if cx is not None and np.array_equal(cx, x):
+            return cr.copy(), cerr
         r, err = self.problem.safe_residuals(x)
         self.nfev += 1
         if err:
             self.failure = err
         elif float(r @ r) < self.best[0]:
-            self.best = (float(r @ r), x)
-        self.cache = (x, r)
-        return r
+            self.best = (float(r @ r), x.copy())
+        self.cache = (x.copy(), r, err)
+        return r.copy(), err
+
+    def residual(self, params: lmfit.Parameters) -> np.ndarray:
+        return self.at(self.vector(params))[0]
 
     def jacobian(self, params: lmfit.Parameters) -> np.ndarray:
         x = self.vector(params)
-        cx, cr = self.cache
-        r0 = cr if cx is not None and np.array_equal(cx, x) else self.problem.safe_residuals(x)[0]
+        jx, J = self.jac_cache
+        if jx is not None and np.array_equal(jx, x):
+            return J.copy()
+        r0, _ = self.at(x)
         self.nfev += x.size
-        return self.problem.jacobian(x, r0)
+        J = self.problem.jacobian(x, r0)
+        self.jac_cache = (x.copy(), J)
+        return J.copy()
 
 
 def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
@@ -266,14 +284,8 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     starts = max(1, starts)
     cseed = combination_seed(seed, comb.name)
     run = _Starts(problem, max_nfev)
-    queue = list(start_points(problem, starts, cseed))
-    replacements: Optional[np.ndarray] = None
-    while queue and len(run.sse) < starts:
-        if run.start(queue.pop(0)) == "rejected" and replacements is None and problem.free:
-            replacements = replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)
-            queue.extend(replacements)
-        if not problem.free and run.sse:
-            break
+    run.run_all(list(start_points(problem, starts, cseed)), starts,
+                lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)))
     return run.result()
 
 
@@ -298,10 +310,26 @@ def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int,
             batch, pos = 1 + j // starts, j % starts
             pts = _sample(problem, starts, (cseed + 104729 * batch) % (2**32),
                           2.0 ** (batch + 1), include_preset=False)
-            run.start(pts[pos])
+            out = run.begin(pts[pos])
+            if isinstance(out, _Run):  # one at a time, so that the steps do not matter
+                run.finish(out)
             j += 1
         run.extra_drawn = j
         return run.result()
+
+
+@dataclass
+class _Run:
+    """A start being refined: its place in the start order, objective and current point."""
+
+    index: int
+    obj: "_Objective"
+    x: np.ndarray
+    sse: float = math.inf
+    criterion: str = "none"
+    stop: str = ""
+    runs: int = 0
+    ok: bool = False  # at least one run ended at a point that can be simulated
 
 
 class _Starts:
@@ -331,9 +359,10 @@ class _Starts:
             if not previous.ok:
                 self.reasons.append(previous.message)
 
-    def start(self, x: np.ndarray) -> str:
-        """One start from x: ``"rejected"`` (x cannot be simulated: not a start), else its
-        stop reason."""
+    def begin(self, x: np.ndarray) -> "str | _Run":
+        """A start from x and its first run: ``"rejected"`` (x cannot be simulated: not a
+        start), ``"failed"`` or ``"converged"`` (nothing to optimise), else the start, to be
+        refined by :meth:`finish` (its place in the start order is kept)."""
         problem = self.problem
         obj = _Objective(problem)
         try:
@@ -348,34 +377,73 @@ class _Starts:
         if not problem.free:
             self.best = (float(r0 @ r0), None)
             return self._record(float(r0 @ r0), "converged")  # nothing to optimise
-        # Runs until a restart from the end point (a fresh trust region) shows no real
-        # progress left. If a restart fails, the start ends at the previous run's point,
-        # which is simulable but not shown to be an optimum.
-        sse, criterion, res, stop = math.inf, "none", None, ""
-        for run in range(1 + RESTARTS):
-            ftol = FTOL if run == 0 else 0.1 * STATIONARY_RTOL  # a restart only tests
-            mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(problem, x))
-            try:
-                new = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev,
-                                         x_scale="jac", ftol=ftol, xtol=XTOL, gtol=GTOL)
-                xn = obj.vector(new.params) if obj.best[1] is None else obj.best[1]
-                r, err = problem.safe_residuals(xn)
-                if err:
-                    raise MusclebenchError(err)
-            except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
-                self.reasons.append(str(exc))
-                criterion, stop = "none", "failed"
+        x = np.array(x, dtype=float)
+        obj.cache, obj.best = (x.copy(), r0, None), (float(r0 @ r0), x.copy())
+        run = _Run(len(self.sse), obj, x)
+        self._record(math.inf, "failed")  # its place; filled in by finish()
+        self._step(run)
+        return run
+
+    def _step(self, run: "_Run") -> None:
+        """One run of the optimiser from ``run.x``; sets ``run.stop`` when the start ends."""
+        obj = run.obj
+        ftol = FTOL if run.runs == 0 else 0.1 * STATIONARY_RTOL  # a restart only tests
+        run.runs += 1
+        mini = lmfit.Minimizer(obj.residual, _lmfit_parameters(self.problem, run.x))
+        try:
+            new = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev, x_scale="jac",
+                                     ftol=ftol, xtol=XTOL, gtol=GTOL)
+            xn = obj.vector(new.params) if obj.best[1] is None else obj.best[1]
+            r, err = obj.at(xn)
+            if err:
+                raise MusclebenchError(err)
+        except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
+            # the start keeps the previous run's end point, which can be simulated
+            self.reasons.append(str(exc))
+            run.criterion, run.stop = "none", "failed"
+            return
+        previous = run.sse
+        run.sse, run.criterion, run.x, run.ok = float(r @ r), _criterion(new), xn, True
+        if run.sse < self._best_sse():
+            self.best = (run.sse, run.x)
+        if previous - run.sse <= STATIONARY_RTOL * run.sse:
+            run.stop = _stop_reason(run.criterion)
+
+    def finish(self, run: "_Run") -> str:
+        """Restart ``run`` from its end point until a restart shows no real progress left
+        (``STATIONARY_RTOL``), it falls far behind the best start (``ABANDON_RATIO``), a
+        restart fails, or the restarts run out (``budget``); record it in its place."""
+        while not run.stop:
+            if run.runs > RESTARTS:
+                run.stop = "budget"  # still improving when the restarts ran out
+            elif run.sse > ABANDON_RATIO * self._best_sse():
+                run.stop = "abandoned"
+            else:
+                self._step(run)
+        self.nfev += run.obj.nfev
+        sse = run.sse if run.ok else math.inf
+        self.sse[run.index], self.stops[run.index] = sse, run.stop
+        self.criteria[run.index] = run.criterion
+        return run.stop
+
+    def run_all(self, points: "list[np.ndarray]", wanted: int,
+                more: Optional[Callable[[], "list[np.ndarray]"]] = None) -> None:
+        """Begin starts from ``points`` until ``wanted`` starts have begun (``more()``: further
+        points once a point is rejected), then refine them, the lowest SSE first, so that
+        starts far behind the best are abandoned early."""
+        queue, runs, target = list(points), [], len(self.sse) + wanted
+        extended = more is None
+        while queue and len(self.sse) < target:
+            out = self.begin(queue.pop(0))
+            if isinstance(out, _Run):
+                runs.append(out)
+            elif out == "rejected" and not extended:
+                queue.extend(more())
+                extended = True
+            if not self.problem.free and self.sse:
                 break
-            previous, sse, criterion, x, res = sse, float(r @ r), _criterion(new), xn, new
-            if previous - sse <= STATIONARY_RTOL * sse:
-                stop = _stop_reason(criterion)
-                break
-        else:
-            stop = "budget"  # still improving when the restarts ran out
-        self.nfev += obj.nfev
-        if res is not None and sse < self._best_sse():
-            self.best = (sse, x)
-        return self._record(sse, stop, criterion)
+        for run in sorted(runs, key=lambda r: (r.sse, r.index)):
+            self.finish(run)
 
     def _best_sse(self) -> float:
         """The lowest SSE so far, the earlier fit's included."""

@@ -14,7 +14,7 @@ from typing import Optional
 import numpy as np
 
 from ..cli._common import format_csv
-from ..fit.optimise import STATIONARY_RTOL
+from ..fit.optimise import STATIONARY_RTOL, STOPS
 from ..fit.problem import FitProblem
 from ..model.combination import Combination
 from .figures import fit_figure, ranking_figure, save, waterfall_figure
@@ -80,7 +80,7 @@ def _stops_summary(res) -> str:
     """``3 converged (2 by xtol, 1 by gtol), 1 budget; 2 start points could not be
     simulated``."""
     parts = []
-    for stop in ("converged", "budget", "failed"):
+    for stop in STOPS:
         n = res.start_stops.count(stop)
         if not n:
             continue
@@ -176,7 +176,8 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
         lines += ["", "![ranking](figures/ranking.png)", "",
                   "Waterfall: the final SSE of every start relative to the fit's best. A start "
                   "converged when a restart from its end point (a fresh trust region) lowered the "
-                  f"SSE by less than {STATIONARY_RTOL:g} of it; `budget`: still improving when its restarts ran "
+                  f"SSE by less than {STATIONARY_RTOL:g} of it; `abandoned`: ended a run far above "
+                  "the best start and was not refined further; `budget`: still improving when its restarts ran "
                   "out (not an optimum).", "", "![waterfall](figures/waterfall.png)", ""]
     lines += ["", "## Fitted parameters", ""]
     for r in ranking.rows:

@@ -79,8 +79,10 @@ def waterfall_figure(results: Sequence) -> "object":
     rows = max(1, math.ceil(len(ok) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.4 * rows), squeeze=False,
                              sharey=True)
-    styles = {"converged": dict(marker="o", color="C2"), "budget": dict(marker="s", color="C1",
-              mfc="none"), "failed": dict(marker="x", color="C3")}
+    styles = {"converged": dict(marker="o", color="C2"),
+              "abandoned": dict(marker="v", color="0.4", mfc="none"),
+              "budget": dict(marker="s", color="C1", mfc="none"),
+              "failed": dict(marker="x", color="C3")}
     top = 10.0
     for ax, res in zip(axes.flat, ok):
         order = sorted(range(len(res.start_sse)), key=lambda i: res.start_sse[i])

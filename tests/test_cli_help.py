@@ -28,13 +28,15 @@ def test_every_listed_command_is_registered():
 
 
 def test_compare_cli_defaults_match_the_library():
-    """cli/compare.py restates two defaults to avoid importing lmfit/numba at parse time."""
-    from musclebench.cli import compare as cli_compare
+    """cli/_fit_options.py restates two defaults to avoid importing lmfit/numba at parse
+    time."""
+    from musclebench.cli import _fit_options as cli_compare
     from musclebench.fit.optimise import DEFAULT_STARTS
     from musclebench.fit.problem import DEFAULT_WINDOW
 
     assert cli_compare.DEFAULT_STARTS == DEFAULT_STARTS
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    help_text = sub.choices["compare"].format_help()
-    assert f"default {DEFAULT_WINDOW[0]} {DEFAULT_WINDOW[1]}" in " ".join(help_text.split())
+    for command in ("compare", "profile"):
+        help_text = sub.choices[command].format_help()
+        assert f"default {DEFAULT_WINDOW[0]} {DEFAULT_WINDOW[1]}" in " ".join(help_text.split())

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import musclebench as mb
+from musclebench.forward import FD_REL_STEP, FD_SWITCH_STEP
 from musclebench.data.literature import fixed_parameters
 from musclebench.data.synthetic import synthetic_dataset
 from musclebench.errors import FitError
@@ -64,7 +65,9 @@ def test_structured_jacobian_matches_plain_finite_differences(piglet):
     # plain forward differences over the whole residual vector
     for name in ("ce.A_rel0", "activation.tau", "switch.h091.t_on"):
         j = p.names.index(name)
-        h = 1e-6 if name.startswith("switch") else 1e-7 * abs(x[j])
+        # the forward model's own step (forward.py), so the columns must agree exactly
+        h = FD_SWITCH_STEP if name.startswith("switch") else \
+            FD_REL_STEP * max(abs(x[j]), 1e-3 * (p.upper[j] - p.lower[j]))
         xp = x.copy()
         xp[j] += h
         col = (p.residuals(xp) - r0) / h

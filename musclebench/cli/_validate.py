@@ -28,6 +28,7 @@ MAX_NFEV = 100_000
 MAX_JOBS = 1024
 #: Largest replicate / bootstrap / verification counts.
 MAX_REPLICATES = 10_000
+MAX_PROFILE_POINTS = 100
 #: Largest protocol end time [s] accepted on the command line.
 MAX_T_END = 1000.0
 #: Bytes per output sample of ``simulate`` (9 float64 columns), for the size estimate.
@@ -244,15 +245,30 @@ def _model(args: Any) -> None:
 
 
 def _compare(args: Any) -> None:
-    names_given(args, "--activation", "--eccentric", "--series", "--fit")
+    names_given(args, "--activation", "--eccentric", "--series")
+    integer("--bootstrap", args.bootstrap, 0, MAX_REPLICATES,
+            "every replicate refits the leading combinations")
+    _fit_options(args, "compare", ("fits", "figures"),
+                 ("ranking.csv", "ranking.json", "parameters.csv", "report.md"))
+
+
+def _profile(args: Any) -> None:
+    names_given(args, "--parameter")
+    integer("--points", args.points, 1, MAX_PROFILE_POINTS, "every point is a fit")
+    _fit_options(args, "profile", ("fits", "profiles", "figures"),
+                 ("profile.json", "profile.csv", "intervals.csv", "report.md"))
+
+
+def _fit_options(args: Any, command: str, subdirs: tuple[str, ...],
+                 files: tuple[str, ...]) -> None:
+    """The options of ``cli._fit_options`` and the output directory of a fitting command."""
+    names_given(args, "--fit")
     integer("--starts", args.starts, 1, MAX_STARTS,
             "every start is a full least-squares fit of every combination")
     integer("--max-nfev", args.max_nfev, 1, MAX_NFEV)
     integer("--jobs", args.jobs, 1, MAX_JOBS)
     integer("--max-starts", args.max_starts, args.starts, MAX_STARTS,
             "every start is a full least-squares fit")
-    integer("--bootstrap", args.bootstrap, 0, MAX_REPLICATES,
-            "every replicate refits the leading combinations")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed {args.seed}: must be a non-negative integer")
     if args.window is not None:
@@ -272,14 +288,14 @@ def _compare(args: Any) -> None:
         raise UsageError("--resume needs --output DIR (where the finished fits are saved)")
     out = output_dir("--output", args.output)
     if out is not None:
-        for sub in ("fits", "figures"):
+        for sub in subdirs:
             if (out / sub).exists() and not (out / sub).is_dir():
                 raise UsageError(f"--output {args.output}: {out / sub} exists and is not a "
-                                 "directory (compare writes its results there)")
-        for name in ("ranking.csv", "ranking.json", "parameters.csv", "report.md"):
+                                 f"directory ({command} writes its results there)")
+        for name in files:
             if (out / name).is_dir():
                 raise UsageError(f"--output {args.output}: {out / name} is a directory "
-                                 "(compare writes a file there)")
+                                 f"({command} writes a file there)")
     if same_place(args.output, args.path):
         raise UsageError(f"--output {args.output}: is the dataset directory itself")
     if args.fit:
@@ -365,7 +381,7 @@ def _datasets(args: Any) -> None:
 
 
 _CHECKS = {
-    "compare": _compare, "simulate": _simulate, "sensitivity": _sensitivity,
+    "compare": _compare, "profile": _profile, "simulate": _simulate, "sensitivity": _sensitivity,
     "velocities": _velocities, "design": _design, "emd": _emd, "datasets": _datasets,
 }
 
@@ -380,7 +396,7 @@ def check(args: Any) -> None:
 def output_lock_dir(args: Any) -> Optional[Path]:
     """The output directory a command writes into (to be locked for the run), if any."""
     cmd = getattr(args, "command", None)
-    if cmd in ("compare", "sensitivity", "velocities", "design", "emd"):
+    if cmd in ("compare", "profile", "sensitivity", "velocities", "design", "emd"):
         out = getattr(args, "output", None)
         return Path(out) if out else None
     if cmd == "datasets" and getattr(args, "datasets_command", None) in (

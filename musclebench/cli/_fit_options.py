@@ -1,0 +1,85 @@
+"""The options of every command that fits combinations to a dataset (``compare``, ``profile``):
+what is fitted, the multi-start, the executors; one definition, so they mean the same
+everywhere."""
+from __future__ import annotations
+
+import math
+from typing import Any, Optional
+
+from ..errors import MusclebenchError
+from ._common import parse_assignments
+
+DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: lmfit is slow)
+#: Default ``--fit-timeout`` [s]: far above any fit of the bundled plugins (seconds to minutes).
+DEFAULT_FIT_TIMEOUT = 1800.0
+
+
+def add_fit_options(p) -> None:
+    """Add the fit, multi-start and executor options to parser ``p``."""
+    p.add_argument("--fit", nargs="+", metavar="NAME",
+                   help="fit exactly these parameters (qualified names) instead of the defaults")
+    p.add_argument("--fix", nargs="+", metavar="NAME=VALUE", help="hold parameters at values")
+    p.add_argument("--bounds", nargs="+", metavar="NAME=LOWER,UPPER",
+                   help="narrower fit ranges (e.g. physiological ones), over the dataset's "
+                        "[fit_bounds]")
+    p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
+                   help="fit switching times per trial (default), shared, or keep them nominal")
+    p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
+                   help="switching-time window around nominal [s] (default 0.05 0.05)")
+    p.add_argument("--weighting", choices=("trial", "point"), default="trial",
+                   help="trial: every trial weighs the same (default); point: every point")
+    p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
+                   help=f"multi-start size (default {DEFAULT_STARTS})")
+    p.add_argument("--max-starts", type=int, default=None, metavar="N",
+                   help="adaptive multi-start budget: fits that could change the leading group "
+                        "get further starts until 3 converged starts agree, up to N starts "
+                        "(default 4 x --starts; = --starts: off)")
+    p.add_argument("--extend", choices=("leading", "all"), default="leading",
+                   help="which fits the adaptive multi-start extends: those within corrected "
+                        "dAIC 10 of the best (default) or all")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
+    p.add_argument("--max-nfev", type=int, default=60,
+                   help="evaluations per run of the optimiser; a start is up to 5 runs "
+                        "(default 60)")
+    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:port)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="S",
+                   help="give up connecting to --scheduler after S seconds (default 10)")
+    p.add_argument("--fit-timeout", type=float, default=DEFAULT_FIT_TIMEOUT, metavar="S",
+                   help="wall-clock limit per fit task; a task still running after S seconds "
+                        f"is stopped and reported as failed (default {DEFAULT_FIT_TIMEOUT:g}; "
+                        "0: no limit)")
+
+
+def parse_bounds(items: Optional[list[str]]) -> dict[str, tuple[float, float]]:
+    """``["ce.A_rel0=0.05,0.5", ...]`` -> ``{"ce.A_rel0": (0.05, 0.5)}``."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items or ():
+        name, sep, rng = item.partition("=")
+        parts = rng.split(",")
+        try:
+            lo, hi = (float(x) for x in parts) if sep and len(parts) == 2 else (None, None)
+        except ValueError:
+            lo = hi = None
+        if not name or lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)
+                                                          and lo < hi):
+            raise MusclebenchError(f"--bounds {item!r}: expected NAME=LOWER,UPPER with two "
+                                   "finite numbers, lower < upper (e.g. ce.A_rel0=0.05,0.5)")
+        out[name] = (lo, hi)
+    return out
+
+
+def fit_kwargs(args) -> dict[str, Any]:
+    """The keyword arguments of :func:`musclebench.comparison.compare` that the options give
+    (the executor's ``jobs`` included)."""
+    from ..executors import default_jobs
+    from ..fit.problem import DEFAULT_WINDOW
+
+    return dict(
+        starts=args.starts, seed=args.seed, switching=args.switching,
+        window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting,
+        fit=args.fit, fix=parse_assignments(args.fix, "--fix"), bounds=parse_bounds(args.bounds),
+        max_nfev=args.max_nfev, max_starts=args.max_starts, extend=args.extend,
+        jobs=args.jobs if args.jobs is not None else default_jobs(),
+        scheduler=args.scheduler, fit_timeout=args.fit_timeout or None,
+    )

@@ -1,0 +1,97 @@
+"""Result files of a profile-likelihood analysis: ``profile.json`` (everything),
+``profile.csv`` (every grid point), ``intervals.csv`` (one row per parameter),
+``figures/<parameter>.png`` (deviance against value, threshold and interval) and ``report.md``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..cli._common import format_csv
+from ..profile_likelihood import THRESHOLD_95, ParameterProfile, ProfileResult
+from .figures import _plt, save
+from .files import atomic_write, provenance, write_json
+
+POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
+INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "kind",
+                    "lower_end", "upper_end", "bounds", "points", "failed_points",
+                    "lower_sse_found", "message")
+
+
+def profile_figure(prof: ParameterProfile, combination: str):
+    """Deviance D(θ) of one parameter, the χ²₁ 95 % threshold and the interval."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.6, 3.2))
+    ok = sorted((p for p in prof.points if p.status == "ok"), key=lambda p: p.value)
+    ax.plot([p.value for p in ok], [p.deviance for p in ok], "o-", ms=3, color="C0")
+    failed = [p.value for p in prof.points if p.status != "ok"]
+    if failed:
+        ax.plot(failed, [THRESHOLD_95] * len(failed), "x", color="C3", label="fit failed")
+    ax.axhline(THRESHOLD_95, color="k", lw=0.7, ls="--", label="χ²₁ 95 % (3.84)")
+    ax.axvline(prof.estimate, color="0.5", lw=0.7)
+    lo, hi = prof.interval
+    for end in (lo, hi):
+        if end is not None:
+            ax.axvline(end, color="C2", lw=0.8)
+    for b in (prof.lower_bound, prof.upper_bound):
+        if math.isfinite(b) and ok and ok[0].value <= b <= ok[-1].value:
+            ax.axvline(b, color="C3", lw=0.6, ls=":")
+    ax.set_xlabel(prof.parameter, fontsize=8)
+    ax.set_ylabel("N_eff ln(SSE/SSE_min)", fontsize=8)
+    ax.set_title(f"{combination}: {prof.parameter} ({prof.kind})", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def write_profile_outputs(result: ProfileResult, output, settings: dict) -> Path:
+    """Write every result file of ``result`` to ``output``; returns the report path."""
+    out = Path(output)
+    write_json(out / "profile.json", dict(result.to_dict(), provenance=provenance(settings)))
+    rows = [r for p in result.profiles.values() for r in p.rows()]
+    atomic_write(out / "profile.csv", format_csv(rows, POINT_COLUMNS))
+    atomic_write(out / "intervals.csv", format_csv(result.interval_rows(), INTERVAL_COLUMNS))
+    names = {}
+    for name, prof in result.profiles.items():
+        if prof.status != "ok":
+            continue
+        path = out / "figures" / f"{_safe(name)}.png"
+        save(profile_figure(prof, result.combination), path)
+        names[name] = path.name
+    report = out / "report.md"
+    atomic_write(report, render_markdown(result, names))
+    return report
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+
+
+def _f(v, fmt=".4g") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return format(v, fmt) if isinstance(v, float) else str(v)
+
+
+def render_markdown(result: ProfileResult, fig_names: dict[str, str]) -> str:
+    fit = result.fit
+    lines = [f"# Profile likelihoods: {result.combination} on {result.dataset_name}", "",
+             f"Fit: SSE {fit.sse:.6g} N², N = {fit.n_points}, N_eff = {_f(fit.n_eff, '.1f')}; "
+             "deviance D = N_eff ln(SSE/SSE_min), 95 % interval where D < 3.84 (χ²₁, "
+             "pointwise). identifiable: D crosses 3.84 on both sides; one-sided: on one; flat: "
+             "on neither within the bounds.", "",
+             "| parameter | estimate | 95 % interval | class | walk ended (low, high) |",
+             "|---|---|---|---|---|"]
+    for r in result.interval_rows():
+        lines.append(f"| {r['parameter']} | {_f(r['estimate'], '.5g')} | "
+                     f"[{_f(r['lower_95'], '.5g')}, {_f(r['upper_95'], '.5g')}] | {r['kind']} | "
+                     f"{r['lower_end']}, {r['upper_end']} |")
+    lower = [n for n, p in result.profiles.items() if p.lower_sse_found]
+    if lower:
+        lines += ["", "The profiles of " + ", ".join(lower) + " found a lower SSE than the fit: "
+                  "the fit was not at the global optimum (deviances are measured from the "
+                  "lowest SSE found)."]
+    for name, fname in fig_names.items():
+        lines += ["", f"![{name}](figures/{fname})"]
+    return "\n".join(lines) + "\n"

@@ -46,11 +46,23 @@ from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
 from .report.files import write_json
 
-__all__ = ["THRESHOLD_95", "ProfilePoint", "ParameterProfile", "ProfileResult",
+__all__ = ["THRESHOLD_95", "threshold", "ProfilePoint", "ParameterProfile", "ProfileResult",
            "profile_parameter", "profile"]
 
 #: χ²₁ 0.95 quantile: the deviance bound of a pointwise 95 % profile-likelihood interval.
 THRESHOLD_95 = 3.841458820694124
+
+
+def threshold(level: float = 0.95, df: int = 1) -> float:
+    """Deviance bound of a profile interval at confidence ``level``: the χ²_df quantile. df = 1
+    gives pointwise intervals (one parameter at a time); df = the number of parameters gives
+    simultaneous ones (projections of the joint confidence region: all of them cover their
+    true values together with probability ``level``)."""
+    from scipy.stats import chi2
+
+    if not 0.0 < level < 1.0:
+        raise FitError(f"--level must lie strictly between 0 and 1, got {level}")
+    return float(chi2.ppf(level, df))
 #: Grid steps per side (at most), and their growth factor.
 DEFAULT_POINTS = 10
 STEP_GROWTH = 1.6
@@ -84,6 +96,7 @@ class ParameterProfile:
     sse_min: float = math.nan
     n_eff: float = math.nan
     lower_sse_found: bool = False
+    threshold: float = THRESHOLD_95  # the deviance bound of the interval
     #: why the walk ended on each side: "crossed" (the threshold), "bound", "grid" (``points``
     #: used up) or "failed" (a grid point could not be fitted)
     ends: tuple[str, str] = ("", "")
@@ -127,6 +140,20 @@ class ProfileResult:
     settings: CompareSettings
     fit: FitResult
     profiles: dict[str, ParameterProfile]
+    level: float = 0.95
+    simultaneous: bool = False
+
+    @property
+    def bound(self) -> float:
+        """The deviance bound of the intervals (see :func:`threshold`)."""
+        first = next(iter(self.profiles.values()), None)
+        return first.threshold if first is not None else \
+            threshold(self.level, len(self.profiles) if self.simultaneous else 1)
+
+    @property
+    def level_text(self) -> str:
+        kind = "simultaneous" if self.simultaneous else "pointwise"
+        return f"{kind} {100 * self.level:g} %"
 
     def interval_rows(self) -> list[dict[str, Any]]:
         rows = []
@@ -144,7 +171,8 @@ class ProfileResult:
         return rows
 
     def to_dict(self) -> dict[str, Any]:
-        return {"analysis": "profile likelihood", "threshold": THRESHOLD_95,
+        return {"analysis": "profile likelihood", "level": self.level,
+                "simultaneous": self.simultaneous, "threshold": self.bound,
                 "deviance": "N_eff ln(SSE/SSE_min)",
                 "dataset": {"name": self.dataset_name, "sha256": self.dataset_hash},
                 "combination": self.combination, "settings": self.settings.to_dict(),
@@ -165,8 +193,8 @@ def _first_step(fit: FitResult, name: str, lower: float, upper: float) -> float:
 
 
 def profile_parameter(dataset, combination: Combination, settings: CompareSettings,
-                      fit: FitResult, name: str, points: int = DEFAULT_POINTS
-                      ) -> ParameterProfile:
+                      fit: FitResult, name: str, points: int = DEFAULT_POINTS,
+                      bound: float = THRESHOLD_95) -> ParameterProfile:
     """Profile of parameter ``name`` around the fit ``fit`` (see the module docstring).
 
     Each grid point is a fit with ``name`` fixed (the comparison's settings otherwise), one
@@ -181,7 +209,8 @@ def profile_parameter(dataset, combination: Combination, settings: CompareSettin
     lower, upper = free[name].lower, free[name].upper
     estimate = fit.values[name]
     step0 = _first_step(fit, name, lower, upper)
-    out = ParameterProfile(name, estimate, lower, upper, sse_min=fit.sse, n_eff=fit.n_eff)
+    out = ParameterProfile(name, estimate, lower, upper, sse_min=fit.sse, n_eff=fit.n_eff,
+                           threshold=bound)
     out.points.append(ProfilePoint(estimate, fit.sse, "ok"))
     n_eff = fit.n_eff if math.isfinite(fit.n_eff) else float(fit.n_points)
     ends = []
@@ -200,7 +229,7 @@ def profile_parameter(dataset, combination: Combination, settings: CompareSettin
                 end = "failed"
                 break
             warm = warm_next
-            if n_eff * math.log(point.sse / fit.sse) > THRESHOLD_95:
+            if n_eff * math.log(point.sse / fit.sse) > bound:
                 end = "crossed"
                 break
         else:
@@ -248,9 +277,9 @@ def _interval(prof: ParameterProfile, estimate: float
         for inner, outer in zip(pts, pts[1:]):
             if outer.status != "ok":
                 break
-            if outer.deviance > THRESHOLD_95:
+            if outer.deviance > prof.threshold:
                 r0, r1 = math.sqrt(max(inner.deviance, 0.0)), math.sqrt(outer.deviance)
-                f = (math.sqrt(THRESHOLD_95) - r0) / (r1 - r0) if r1 > r0 else 1.0
+                f = (math.sqrt(prof.threshold) - r0) / (r1 - r0) if r1 > r0 else 1.0
                 end = inner.value + min(max(f, 0.0), 1.0) * (outer.value - inner.value)
                 break
         ends.append(end)
@@ -259,13 +288,13 @@ def _interval(prof: ParameterProfile, estimate: float
 
 
 def _fingerprint(dataset_hash: str, combination: Combination, settings: CompareSettings,
-                 fit: FitResult, name: str, points: int) -> str:
+                 fit: FitResult, name: str, points: int, bound: float) -> str:
     from .kernel.compose import kernel_digest
     from ._compare_checks import code_identity
 
     parts = [__version__, "profile", dataset_hash, combination.name, settings.to_dict(),
              code_identity(combination), kernel_digest(combination), fit.sse,
-             sorted(fit.values.items()), name, points, THRESHOLD_95, STEP_GROWTH]
+             sorted(fit.values.items()), name, points, bound, STEP_GROWTH]
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -274,7 +303,8 @@ def _safe(name: str) -> str:
 
 
 def profile(dataset, combination: Combination, parameters: Optional[Sequence[str]] = None,
-            points: int = DEFAULT_POINTS, *, jobs: int = 1, scheduler: Optional[str] = None,
+            points: int = DEFAULT_POINTS, *, level: float = 0.95,
+            simultaneous: bool = False, jobs: int = 1, scheduler: Optional[str] = None,
             output: Optional[str | Path] = None, resume: bool = False,
             progress: Optional[Callable[[int, int, Any], None]] = None,
             fit_timeout: Optional[float] = None, **options: Any) -> ProfileResult:
@@ -289,6 +319,10 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
         Qualified names of free model parameters (default: all of them).
     points
         Grid points per side at most.
+    level, simultaneous
+        Confidence level of the intervals; pointwise (default: each covers its parameter's true
+        value with probability ``level``) or simultaneous (all of them together; the
+        threshold is the χ² quantile with one degree of freedom per profiled parameter).
     jobs, scheduler, fit_timeout
         Executors, as for :func:`musclebench.comparison.compare` (one task per parameter).
     output, resume
@@ -320,13 +354,15 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
     if unknown:
         raise FitError(f"--parameter: {', '.join(unknown)} not a free model parameter of "
                        f"{combination.name} here (free: {', '.join(model)})")
+    bound = threshold(level, len(names) if simultaneous else 1)
     dataset_hash = dataset.sha256()
     pdir = Path(output) / "profiles" if output is not None else None
     found: dict[str, ParameterProfile] = {}
     if resume and pdir is not None:
         for n in names:
             cached = _load(pdir / f"{_safe(n)}.json",
-                           _fingerprint(dataset_hash, combination, settings, fit, n, points))
+                           _fingerprint(dataset_hash, combination, settings, fit, n, points,
+                                        bound))
             if cached is not None:
                 found[n] = cached
     pending = [n for n in names if n not in found]
@@ -339,7 +375,7 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
         if pdir is not None and prof.status == "ok":
             write_json(pdir / f"{_safe(prof.parameter)}.json", {
                 "fingerprint": _fingerprint(dataset_hash, combination, settings, fit,
-                                            prof.parameter, points),
+                                            prof.parameter, points, bound),
                 "profile": prof.to_dict()})
         on_done(i, prof)
 
@@ -348,12 +384,13 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
         return ParameterProfile(n, fit.values[n], math.nan, math.nan, status="failed",
                                 message=reason)
 
-    tasks = [(profile_parameter, (dataset, combination, settings, fit, n, points))
+    tasks = [(profile_parameter, (dataset, combination, settings, fit, n, points, bound))
              for n in pending]
     run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
               timeout=fit_timeout or None)
     ordered = {n: found[n] for n in names}
-    return ProfileResult(dataset.name, dataset_hash, combination.name, settings, fit, ordered)
+    return ProfileResult(dataset.name, dataset_hash, combination.name, settings, fit, ordered,
+                         level, simultaneous)
 
 
 def _load(path: Path, fingerprint: str) -> Optional[ParameterProfile]:

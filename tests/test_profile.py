@@ -9,7 +9,7 @@ import musclebench as mb
 from musclebench import hookimpl, param
 from musclebench.data.literature import fixed_parameters
 from musclebench.data.synthetic import synthetic_dataset
-from musclebench.profile_likelihood import THRESHOLD_95, profile
+from musclebench.profile_likelihood import THRESHOLD_95, profile, threshold
 from musclebench.registry import build_registry
 from musclebench_plugins.activation.zajac import Zajac, ZajacParameters
 
@@ -95,3 +95,40 @@ def test_unknown_parameter_is_named(result, dataset):
     _, _, comb, settings = result
     with pytest.raises(mb.MusclebenchError, match="ce.F_max.*not a free model parameter"):
         profile(dataset, comb, parameters=["ce.F_max"], **settings)
+
+
+def test_thresholds_are_chi_square_quantiles():
+    # table values: chi2(1) 0.95 = 3.841, chi2(11) 0.95 = 19.675, chi2(1) 0.99 = 6.635
+    assert threshold(0.95, 1) == pytest.approx(3.841, abs=1e-3) == THRESHOLD_95
+    assert threshold(0.95, 11) == pytest.approx(19.675, abs=1e-3)
+    assert threshold(0.99, 1) == pytest.approx(6.635, abs=1e-3)
+    with pytest.raises(mb.MusclebenchError, match="--level"):
+        threshold(1.5)
+
+
+def test_cli_writes_every_output_and_names_bad_input(dataset, tmp_path):
+    from conftest import run_cli
+    from musclebench.data.dataset import write_dataset
+
+    path = tmp_path / "data"
+    write_dataset(dataset, path)
+    out = tmp_path / "out"
+    args = ["profile", str(path), "--combination", TRUTH, "--parameter", "activation.tau",
+            "--fit", "activation.tau", "activation.beta", "--switching", "fixed",
+            "--starts", "1", "--points", "4", "--simultaneous"]
+    proc = run_cli([*args, "--output", str(out)], timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("profile.json", "profile.csv", "intervals.csv", "report.md",
+                 "figures/activation.tau.png", "profiles/activation.tau.json"):
+        assert (out / name).is_file(), name
+    blob = __import__("json").loads((out / "profile.json").read_text())
+    assert blob["simultaneous"] is True and blob["threshold"] == pytest.approx(3.841, abs=1e-3)
+    assert blob["intervals"][0]["kind"] == "identifiable"
+    assert "provenance" in blob
+    # bad input: a clear message naming the option, non-zero exit, no traceback
+    bad = run_cli(["profile", str(path), "--combination", "hatze/haeufle2014"])
+    assert bad.returncode != 0 and "--combination" in bad.stderr
+    assert "Traceback" not in bad.stderr
+    bad = run_cli([*args[:4], "--parameter", "ce.F_max", "--starts", "1", "--switching",
+                   "fixed", "--fit", "activation.tau"])
+    assert bad.returncode != 0 and "ce.F_max" in bad.stderr and "Traceback" not in bad.stderr

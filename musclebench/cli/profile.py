@@ -25,7 +25,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "profile", help="profile likelihoods of one combination's parameters (95 %% intervals)",
         description="Re-optimise the other parameters along a grid of each free model "
-                    "parameter; 95 %% interval where N_eff ln(SSE/SSE_min) < 3.84; each "
+                    "parameter; 95 %% interval where N_eff ln(SSE/SSE_min) < 3.84 (pointwise; "
+                    "--simultaneous: all parameters together); each "
                     "parameter classed identifiable, one-sided or flat (docs/analyses.md).")
     p.add_argument("path", help="dataset directory (e.g. datasets/piglet)")
     p.add_argument("--combination", required=True, metavar="A/E/S",
@@ -35,6 +36,11 @@ def register(sub) -> None:
                         "default: all)")
     p.add_argument("--points", type=int, default=10,
                    help="grid points per side at most (default 10)")
+    p.add_argument("--level", type=float, default=0.95,
+                   help="confidence level of the intervals (default 0.95)")
+    p.add_argument("--simultaneous", action="store_true",
+                   help="intervals that cover all profiled parameters together (chi-square "
+                        "bound with one degree of freedom per parameter) instead of pointwise")
     add_fit_options(p)
     p.add_argument("--output", metavar="DIR",
                    help="write profile.json, profile.csv, intervals.csv, figures, report.md")
@@ -72,7 +78,8 @@ def run(args) -> int:
     registry = get_registry()
     comb = combination(*names, registry=registry)
     params = [x for v in args.parameter or () for x in v.split(",") if x] or None
-    result = profile(dataset, comb, params, points=args.points, output=args.output,
+    result = profile(dataset, comb, params, points=args.points, level=args.level,
+                     simultaneous=args.simultaneous, output=args.output,
                      resume=args.resume, progress=_Progress(), **fit_kwargs(args))
     if args.output:
         from ..report.profile_report import write_profile_outputs
@@ -91,8 +98,8 @@ def run(args) -> int:
     else:
         fit = result.fit
         emit(f"{printable(comb.name)} on {printable(dataset.name)}: SSE {fit.sse:.6g} N^2, "
-             f"N = {fit.n_points}, N_eff = {fit.n_eff:.1f}; 95 % intervals where "
-             "N_eff ln(SSE/SSE_min) < 3.84\n")
+             f"N = {fit.n_points}, N_eff = {fit.n_eff:.1f}; {result.level_text} intervals "
+             f"where N_eff ln(SSE/SSE_min) < {result.bound:.4g}\n")
         emit(format_table(rows, COLUMNS, floatfmt=".5g"))
         for r in rows:
             if r["lower_sse_found"]:

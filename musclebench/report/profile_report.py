@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from ..cli._common import format_csv
-from ..profile_likelihood import THRESHOLD_95, ParameterProfile, ProfileResult
+from ..profile_likelihood import ParameterProfile, ProfileResult
 from .figures import _plt, save
 from .files import atomic_write, provenance, write_json
 
@@ -26,8 +26,8 @@ def profile_figure(prof: ParameterProfile, combination: str):
     ax.plot([p.value for p in ok], [p.deviance for p in ok], "o-", ms=3, color="C0")
     failed = [p.value for p in prof.points if p.status != "ok"]
     if failed:
-        ax.plot(failed, [THRESHOLD_95] * len(failed), "x", color="C3", label="fit failed")
-    ax.axhline(THRESHOLD_95, color="k", lw=0.7, ls="--", label="χ²₁ 95 % (3.84)")
+        ax.plot(failed, [prof.threshold] * len(failed), "x", color="C3", label="fit failed")
+    ax.axhline(prof.threshold, color="k", lw=0.7, ls="--", label=f"bound {prof.threshold:.3g}")
     ax.axvline(prof.estimate, color="0.5", lw=0.7)
     lo, hi = prof.interval
     for end in (lo, hi):
@@ -49,7 +49,7 @@ def write_profile_outputs(result: ProfileResult, output, settings: dict) -> Path
     """Write every result file of ``result`` to ``output``; returns the report path."""
     out = Path(output)
     write_json(out / "profile.json", dict(result.to_dict(), provenance=provenance(settings)))
-    rows = [r for p in result.profiles.values() for r in p.rows()]
+    rows = [r for p in result.profiles.values() for r in p.rows()]  # every grid point
     atomic_write(out / "profile.csv", format_csv(rows, POINT_COLUMNS))
     atomic_write(out / "intervals.csv", format_csv(result.interval_rows(), INTERVAL_COLUMNS))
     names = {}
@@ -76,11 +76,12 @@ def _f(v, fmt=".4g") -> str:
 
 def render_markdown(result: ProfileResult, fig_names: dict[str, str]) -> str:
     fit = result.fit
+    bound = result.bound
     lines = [f"# Profile likelihoods: {result.combination} on {result.dataset_name}", "",
              f"Fit: SSE {fit.sse:.6g} N², N = {fit.n_points}, N_eff = {_f(fit.n_eff, '.1f')}; "
-             "deviance D = N_eff ln(SSE/SSE_min), 95 % interval where D < 3.84 (χ²₁, "
-             "pointwise). identifiable: D crosses 3.84 on both sides; one-sided: on one; flat: "
-             "on neither within the bounds.", "",
+             f"deviance D = N_eff ln(SSE/SSE_min), interval where D < {bound:.4g} "
+             f"({result.level_text}). identifiable: D crosses the bound on both sides; "
+             "one-sided: on one; flat: on neither within the bounds.", "",
              "| parameter | estimate | 95 % interval | class | walk ended (low, high) |",
              "|---|---|---|---|---|"]
     for r in result.interval_rows():

@@ -222,7 +222,7 @@ class Ranking:
         return text
 
     def to_csv(self, path=None) -> str:
-        from .cli._common import format_csv
+        from .report.files import format_csv
 
         text = format_csv(self.rows, ROW_COLUMNS)
         if path is not None:

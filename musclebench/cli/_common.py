@@ -1,14 +1,13 @@
 """Helpers shared by the command modules: output formats and parameter options."""
 from __future__ import annotations
 
-import csv
-import io
 import json
 import sys
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from ..errors import ParameterError
 from ..parameters import as_float
+from ..report.files import format_csv  # noqa: F401 - the CLI's CSV is the library's
 
 
 def add_format(parser, choices: Sequence[str] = ("table", "json", "csv"), default: str = "table"):
@@ -59,16 +58,6 @@ def format_table(rows: Sequence[Mapping[str, Any]], columns: Optional[Sequence[s
              "  ".join("-" * w for w in widths)]
     lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]
     return "\n".join(lines) + "\n"
-
-
-def format_csv(rows: Sequence[Mapping[str, Any]], columns: Optional[Sequence[str]] = None) -> str:
-    buf = io.StringIO()
-    columns = list(columns or (rows[0].keys() if rows else []))
-    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
-    return buf.getvalue()
 
 
 def emit(text: str) -> None:

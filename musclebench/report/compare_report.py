@@ -13,12 +13,11 @@ from typing import Optional
 
 import numpy as np
 
-from ..cli._common import format_csv
 from ..fit.optimise import STATIONARY_RTOL, STOPS
 from ..fit.problem import FitProblem
 from ..model.combination import Combination
 from .figures import fit_figure, ranking_figure, save, waterfall_figure
-from .files import atomic_write
+from .files import atomic_write, format_csv
 
 
 def model_curves(dataset, combination: Combination, result, ranking) -> list[Optional[np.ndarray]]:

@@ -6,8 +6,10 @@ a half-written file.
 """
 from __future__ import annotations
 
+import csv
 import errno
 import hashlib
+import io
 import json
 import os
 import platform
@@ -18,7 +20,7 @@ import threading
 import unicodedata
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Optional, Union
+from typing import Any, Iterator, Mapping, Optional, Sequence, Union
 
 from ..errors import MusclebenchError
 
@@ -121,6 +123,17 @@ def dumps(obj: Any) -> str:
     """Strict JSON text (no NaN/Infinity) of ``obj``."""
     return json.dumps(strict_json(obj), indent=2, sort_keys=False, default=_json_default,
                       allow_nan=False) + "\n"
+
+
+def format_csv(rows: Sequence[Mapping[str, Any]], columns: Optional[Sequence[str]] = None) -> str:
+    """CSV text of ``rows`` (floats written with ``repr``, so they round-trip exactly)."""
+    buf = io.StringIO()
+    columns = list(columns or (rows[0].keys() if rows else []))
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
 
 
 def write_json(path: PathLike, obj: Any) -> None:

@@ -7,10 +7,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..cli._common import format_csv
 from ..profile_likelihood import ParameterProfile, ProfileResult
 from .figures import _plt, save
-from .files import atomic_write, provenance, write_json
+from .files import atomic_write, format_csv, provenance, write_json
 
 POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
 INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "kind",

@@ -86,15 +86,19 @@ def _block_length(e: np.ndarray) -> int:
     return int(min(max(1, round(2 * (1 + rho) / (1 - rho))), max(1, e.size // 2)))
 
 
-def replicate_datasets(dataset, curves: Sequence[np.ndarray], n: int, seed: int
-                       ) -> list[Dataset]:
+def replicate_datasets(dataset, curves: Sequence[np.ndarray], n: int, seed: int,
+                       residuals: Optional[Sequence[np.ndarray]] = None,
+                       stream: Optional[int] = None) -> list[Dataset]:
     """``n`` replicates of ``dataset``: ``curves`` (one model force array per trial) plus the
-    block-resampled residuals data − curve."""
-    resid = [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves)]
+    block-resampled residuals (default: data − curve). Replicate r draws from
+    ``default_rng([seed, r])``, or ``default_rng([seed, stream, r])`` with a ``stream``."""
+    resid = list(residuals) if residuals is not None else \
+        [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves)]
     blocks = [_block_length(e) for e in resid]
     out = []
     for r in range(n):
-        rng = np.random.default_rng([int(seed), r])
+        rng = np.random.default_rng([int(seed), r] if stream is None
+                                    else [int(seed), int(stream), r])
         trials = tuple(Trial(t.id, t.l_mtc, np.array(t.time), c + block_resample(e, rng, b))
                        for t, c, e, b in zip(dataset.trials, curves, resid, blocks))
         out.append(Dataset(None, dataset.metadata, trials))

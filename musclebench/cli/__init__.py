@@ -16,8 +16,8 @@ from ..errors import MusclebenchError
 
 #: Command modules, in the order ``musclebench --help`` lists them.
 COMMANDS = (
-    "plugins", "simulate", "datasets", "compare", "profile", "sensitivity", "emd", "design",
-    "velocities",
+    "plugins", "simulate", "datasets", "compare", "profile", "recover", "sensitivity", "emd",
+    "design", "velocities",
 )
 
 

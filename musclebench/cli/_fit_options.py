@@ -14,6 +14,33 @@ DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: l
 DEFAULT_FIT_TIMEOUT = 1800.0
 
 
+def add_role_options(p) -> None:
+    """``--activation/--eccentric/--series NAME``: restrict each role (repeat or comma-separate)."""
+    for role in ("activation", "eccentric", "series"):
+        p.add_argument(f"--{role}", action="append", metavar="NAME",
+                       help=f"only these {role} sub-models (repeat or comma-separate)")
+
+
+def names(values: Optional[list[str]]) -> Optional[list[str]]:
+    """Repeated and comma-separated names as one list (``None`` if none were given)."""
+    if not values:
+        return None
+    return [x for v in values for x in v.split(",") if x]
+
+
+def selected_combinations(args, registry) -> list:
+    """The combinations the role options select (every one by default); plugin problems of
+    the registry are printed as warnings."""
+    import sys
+
+    from ..model.combination import combinations
+
+    for problem in registry.problems:
+        print(f"musclebench: warning: {problem}", file=sys.stderr)
+    return list(combinations(registry, names(args.activation), names(args.eccentric),
+                             names(args.series)))
+
+
 def add_fit_options(p) -> None:
     """Add the fit, multi-start and executor options to parser ``p``."""
     p.add_argument("--fit", nargs="+", metavar="NAME",

@@ -252,6 +252,14 @@ def _compare(args: Any) -> None:
                  ("ranking.csv", "ranking.json", "parameters.csv", "report.md"))
 
 
+def _recover(args: Any) -> None:
+    names_given(args, "--activation", "--eccentric", "--series", "--generator")
+    integer("--replicates", args.replicates, 1, MAX_REPLICATES,
+            "every replicate refits every combination")
+    integer("--refit-starts", args.refit_starts, 1, MAX_STARTS, "every start is a fit")
+    _fit_options(args, "recover", ("fits", "figures"), ("recovery.json", "confusion.csv"))
+
+
 def _profile(args: Any) -> None:
     names_given(args, "--parameter")
     integer("--points", args.points, 1, MAX_PROFILE_POINTS, "every point is a fit")
@@ -381,7 +389,7 @@ def _datasets(args: Any) -> None:
 
 
 _CHECKS = {
-    "compare": _compare, "profile": _profile, "simulate": _simulate, "sensitivity": _sensitivity,
+    "compare": _compare, "profile": _profile, "recover": _recover, "simulate": _simulate, "sensitivity": _sensitivity,
     "velocities": _velocities, "design": _design, "emd": _emd, "datasets": _datasets,
 }
 
@@ -396,7 +404,7 @@ def check(args: Any) -> None:
 def output_lock_dir(args: Any) -> Optional[Path]:
     """The output directory a command writes into (to be locked for the run), if any."""
     cmd = getattr(args, "command", None)
-    if cmd in ("compare", "profile", "sensitivity", "velocities", "design", "emd"):
+    if cmd in ("compare", "profile", "recover", "sensitivity", "velocities", "design", "emd"):
         out = getattr(args, "output", None)
         return Path(out) if out else None
     if cmd == "datasets" and getattr(args, "datasets_command", None) in (

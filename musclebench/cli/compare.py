@@ -6,29 +6,18 @@ import time
 
 from ..errors import MusclebenchError
 from ._common import emit, format_table
-from ._fit_options import add_fit_options, fit_kwargs
+from ._fit_options import add_fit_options, add_role_options, fit_kwargs, selected_combinations
 
 # The heavy modules (lmfit, scipy.stats, numba) are imported in run(), so that other commands
 # and --help do not pay for them.
 
 
 
-def _names(values):
-    if not values:
-        return None
-    out = []
-    for v in values:
-        out += [x for x in v.split(",") if x]
-    return out
-
-
 def register(sub) -> None:
     p = sub.add_parser("compare", help="fit every sub-model combination to a dataset and rank them",
                        description=__doc__)
     p.add_argument("path", help="dataset directory (e.g. datasets/piglet)")
-    for role in ("activation", "eccentric", "series"):
-        p.add_argument(f"--{role}", action="append", metavar="NAME",
-                       help=f"only these {role} sub-models (repeat or comma-separate)")
+    add_role_options(p)
     add_fit_options(p)
     p.add_argument("--cv", action="store_true",
                    help="also rank by leave-one-length-out cross-validation (one fit per "
@@ -75,18 +64,13 @@ class Progress:
 def run(args) -> int:
     from ..comparison import ROW_COLUMNS, compare
     from ..data.dataset import load_dataset
-    from ..model.combination import combinations
     from ..registry import get_registry
     from ..report.files import printable
 
     if args.resume and not args.output:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
     dataset = load_dataset(args.path)
-    registry = get_registry()
-    for problem in registry.problems:
-        print(f"musclebench: warning: {problem}", file=sys.stderr)
-    combos = list(combinations(registry, _names(args.activation), _names(args.eccentric),
-                               _names(args.series)))
+    combos = selected_combinations(args, get_registry())
     options = fit_kwargs(args)
     jobs = options["jobs"]
     _warn_size(len(combos), args.starts, args.max_nfev, len(dataset.trials), jobs)

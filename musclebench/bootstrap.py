@@ -31,7 +31,8 @@ from .fit.optimise import FitResult
 from .model.combination import Combination
 from .verdict import ROLES
 
-__all__ = ["BootstrapResult", "block_resample", "replicate_datasets", "leading", "bootstrap"]
+__all__ = ["BootstrapResult", "block_resample", "replicate_datasets", "leading",
+           "refit_replicates", "bootstrap"]
 
 
 @dataclass
@@ -135,6 +136,39 @@ def _winner(results: Sequence[FitResult]) -> Optional[str]:
 BOOT_STARTS = 2
 
 
+def refit_replicates(replicates: Sequence[Dataset], seeds: Sequence[int], names: Sequence[str],
+                     by_name: dict[str, Combination], ranking: Ranking, starts: int,
+                     jobs: int = 1, scheduler: Optional[str] = None,
+                     progress: Optional[Callable[[int, int, Any], None]] = None,
+                     fit_timeout: Optional[float] = None, isolate: bool = False
+                     ) -> list[list[FitResult]]:
+    """Refit the combinations ``names`` to every replicate dataset (replicate r with seed
+    ``seeds[r]``) with ``ranking``'s settings and ``starts`` starts, start 0 from each
+    combination's optimum in ``ranking``; one task per fit on the comparison's executors.
+    Returns the fits of each replicate, in the order of ``names``; a lost task is a failed fit
+    with the reason."""
+    tasks, keys = [], []
+    for r, (ds, s) in enumerate(zip(replicates, seeds)):
+        settings = replace(ranking.settings, seed=int(s), starts=int(starts),
+                           max_starts=int(starts))
+        for name in names:
+            tasks.append((fit_combination, (ds, by_name[name], settings,
+                                            ranking.results[name].values)))
+            keys.append((r, name))
+
+    def lost(i: int, reason: str) -> FitResult:
+        c = by_name[keys[i][1]]
+        return FitResult(c.name, c.key, "failed", message=reason)
+
+    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
+                        on_done=counting(progress, len(tasks)), on_error=lost,
+                        timeout=fit_timeout, isolate=isolate)
+    per_rep: list[list[FitResult]] = [[] for _ in replicates]
+    for (r, _), res in zip(keys, results):
+        per_rep[r].append(res)
+    return per_rep
+
+
 def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int = 50,
               seed: int = 0, top: int = 3, starts: int = BOOT_STARTS, jobs: int = 1,
               scheduler: Optional[str] = None,
@@ -159,26 +193,12 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
     curves = problem.forward.forces(x)
     names = [c for c in leading(ranking, top) if c in by_name]
     reps = replicate_datasets(dataset, curves, n, seed)
-    tasks, keys = [], []
-    for r, ds in enumerate(reps):
-        settings = replace(ranking.settings, seed=int(ranking.settings.seed) + 7919 * (r + 1),
-                           starts=int(starts), max_starts=int(starts))
-        for name in names:
-            warm = ranking.results[name].values
-            tasks.append((fit_combination, (ds, by_name[name], settings, warm)))
-            keys.append((r, name))
-    def lost(i: int, reason: str) -> FitResult:
-        c = by_name[keys[i][1]]
-        return FitResult(c.name, c.key, "failed", message=reason)
-
-    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
-                        on_done=counting(progress, len(tasks)), on_error=lost,
-                        timeout=fit_timeout, isolate=isolate)
+    seeds = [int(ranking.settings.seed) + 7919 * (r + 1) for r in range(n)]
+    per_rep = refit_replicates(reps, seeds, names, by_name, ranking, starts, jobs=jobs,
+                               scheduler=scheduler, progress=progress, fit_timeout=fit_timeout,
+                               isolate=isolate)
     out = BootstrapResult(dataset.name, gen.combination, names, int(seed))
-    per_rep: list[list[FitResult]] = [[] for _ in reps]
-    for (r, _), res in zip(keys, results):
-        per_rep[r].append(res)
-        if not res.ok:
-            out.failures.append(f"replicate {r}: {res.message}")
+    out.failures = [f"replicate {r}: {res.message}" for r, rs in enumerate(per_rep)
+                    for res in rs if not res.ok]
     out.winners = [_winner(rs) for rs in per_rep]
     return out

@@ -17,16 +17,14 @@ j-th generator, so the result does not depend on the number of workers.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .bootstrap import BOOT_STARTS, _winner, replicate_datasets
-from .comparison import Ranking, fit_combination, problem_for
+from .bootstrap import BOOT_STARTS, _winner, refit_replicates, replicate_datasets
+from .comparison import Ranking, problem_for
 from .errors import FitError
-from .executors import counting, run_tasks
-from .fit.optimise import FitResult
 from .model.combination import Combination
 
 __all__ = ["RecoveryResult", "recover", "RECOVERED"]
@@ -140,33 +138,22 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
 
     best = min(fitted, key=lambda n: (ranking.results[n].sse, n))
     noise = [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves_of(best))]
-    tasks, keys = [], []
+    reps, seeds, owner = [], [], []
     for j, g in enumerate(gens):
-        reps = replicate_datasets(dataset, curves_of(g), replicates, seed, residuals=noise,
-                                  stream=1000 + j)
-        for r, ds in enumerate(reps):
-            settings = replace(ranking.settings,
-                               seed=int(ranking.settings.seed) + 7919 * (r + 1) + 104729 * j,
-                               starts=int(starts), max_starts=int(starts))
-            for name in fitted:
-                tasks.append((fit_combination, (ds, by_name[name], settings,
-                                                ranking.results[name].values)))
-                keys.append((g, r, name))
-
-    def lost(i: int, reason: str) -> FitResult:
-        c = by_name[keys[i][2]]
-        return FitResult(c.name, c.key, "failed", message=reason)
-
-    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
-                        on_done=counting(progress, len(tasks)), on_error=lost,
-                        timeout=fit_timeout, isolate=isolate)
+        reps += replicate_datasets(dataset, curves_of(g), replicates, seed, residuals=noise,
+                                   stream=1000 + j)
+        seeds += [int(ranking.settings.seed) + 7919 * (r + 1) + 104729 * j
+                  for r in range(replicates)]
+        owner += [g] * replicates
+    per_rep = refit_replicates(reps, seeds, fitted, by_name, ranking, starts, jobs=jobs,
+                               scheduler=scheduler, progress=progress, fit_timeout=fit_timeout,
+                               isolate=isolate)
     out = RecoveryResult(dataset.name, gens, fitted, int(replicates), int(seed))
-    per: dict[tuple[str, int], list[FitResult]] = {}
-    for (g, r, _), res in zip(keys, results):
-        per.setdefault((g, r), []).append(res)
-        if not res.ok:
-            out.failures.append(f"{g} replicate {r}: {res.message}")
-    out.winners = {g: [_winner(per[(g, r)]) for r in range(replicates)] for g in gens}
+    out.winners = {g: [] for g in gens}
+    for i, (g, fits) in enumerate(zip(owner, per_rep)):
+        out.winners[g].append(_winner(fits))
+        out.failures += [f"{g} replicate {i % replicates}: {res.message}" for res in fits
+                         if not res.ok]
     return out
 
 

@@ -94,15 +94,20 @@ def test_corrected_delta_aic_shrinks_by_n_eff_over_n_for_ar1_noise(nested_fits):
     assert abs(corr - 2 * dk) < 0.6 * abs(naive - 2 * dk)
 
 
-def test_stop_reasons_budget_and_converged():
+def _one_trial_problem() -> FitProblem:
+    """A_rel0 and S_e of Hatze fitted to one noisy simulated trial (truth A_rel0 = 0.12)."""
     comb = mb.combination(*HATZE)
     p = comb.parameters("piglet")
     setups = _setups(5e-3)[:1]
     truth = p.replace({"ce.A_rel0": 0.12})
     rng = np.random.default_rng(2)
     data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
-    problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
-                                     switching="fixed")
+    return FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
+                                  switching="fixed")
+
+
+def test_stop_reasons_budget_and_converged():
+    problem = _one_trial_problem()
     short = fit_problem(problem, starts=1, max_nfev=1)  # no run can take a step
     assert short.start_stops == ["budget"] and short.n_converged == 0
     assert short.start_criteria == ["budget"]
@@ -116,14 +121,7 @@ def test_stop_reasons_budget_and_converged():
 def test_a_start_converges_only_when_a_restart_cannot_improve_it(monkeypatch):
     # SciPy's step test made so loose that its first run stops far from the optimum: that
     # run alone is not an optimum; the restarts carry it there and then show it converged
-    comb = mb.combination(*HATZE)
-    p = comb.parameters("piglet")
-    setups = _setups(5e-3)[:1]
-    truth = p.replace({"ce.A_rel0": 0.12})
-    rng = np.random.default_rng(2)
-    data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
-    problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
-                                     switching="fixed")
+    problem = _one_trial_problem()
     reference = fit_problem(problem, starts=1)
     monkeypatch.setattr(optimise, "XTOL", 0.3)
     monkeypatch.setattr(optimise, "RESTARTS", 0)
@@ -137,14 +135,7 @@ def test_a_start_converges_only_when_a_restart_cannot_improve_it(monkeypatch):
 
 
 def test_starts_far_behind_the_best_are_abandoned_not_refined(monkeypatch):
-    comb = mb.combination(*HATZE)
-    p = comb.parameters("piglet")
-    setups = _setups(5e-3)[:1]
-    truth = p.replace({"ce.A_rel0": 0.12})
-    rng = np.random.default_rng(2)
-    data = [f + rng.normal(0.0, 0.01, f.size) for f in forces_at(comb, truth, setups)]
-    problem = FitProblem.from_trials(comb, p, setups, data, ["ce.A_rel0", "eccentric.S_e"],
-                                     switching="fixed")
+    problem = _one_trial_problem()
     # max_nfev 2: the first runs end short of the optimum, at different SSEs
     normal = fit_problem(problem, starts=3, max_nfev=2)
     assert "abandoned" not in normal.start_stops

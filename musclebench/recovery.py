@@ -6,7 +6,7 @@ the best-fitting combination (lowest SSE), the best estimate of the experiment's
 resampled per trial in circular blocks so that their level and autocorrelation are kept
 (:func:`musclebench.bootstrap.replicate_datasets`). The residuals of a misfitting g would carry
 its model error, which is not noise. Every combination is refitted to every
-replicate with the comparison's settings (``starts`` starts, the first from the combination's
+replicate with the comparison's settings (``starts`` starts, default 1: from the combination's
 optimum on the original data), and the winner of each replicate is the combination with the
 lowest residual-corrected AIC, as in the ranking. The confusion matrix counts, for each g,
 how often each combination won: a protocol recovers g when g wins its own replicates; where
@@ -22,13 +22,17 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .bootstrap import BOOT_STARTS, _winner, refit_replicates, replicate_datasets
+from .bootstrap import _winner, refit_replicates, replicate_datasets
 from .comparison import Ranking, problem_for
 from .errors import FitError
 from .model.combination import Combination
 
 __all__ = ["RecoveryResult", "recover", "RECOVERED"]
 
+#: Starts of every refit: start 0 from the combination's optimum on the original data. One
+#: suffices (benchmarks/README.md, "recover": the same confusion matrix as with two, at half
+#: the time).
+RECOVERY_STARTS = 1
 #: A generating combination counts as recovered when it wins at least this fraction of its
 #: replicates.
 RECOVERED = 0.95
@@ -102,7 +106,7 @@ class RecoveryResult:
 
 def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates: int = 1,
             seed: int = 0, generators: Optional[Sequence[str]] = None,
-            starts: int = BOOT_STARTS, jobs: int = 1, scheduler: Optional[str] = None,
+            starts: int = RECOVERY_STARTS, jobs: int = 1, scheduler: Optional[str] = None,
             progress: Optional[Callable[[int, int, Any], None]] = None,
             fit_timeout: Optional[float] = None, isolate: bool = False) -> RecoveryResult:
     """Model recovery for ``ranking`` (module docstring).

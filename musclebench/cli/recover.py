@@ -30,9 +30,9 @@ def register(sub) -> None:
                         "fitted one)")
     p.add_argument("--replicates", type=int, default=2,
                    help="replicate datasets per generating combination (default 2)")
-    p.add_argument("--refit-starts", type=int, default=2, metavar="K",
+    p.add_argument("--refit-starts", type=int, default=1, metavar="K",
                    help="starts of every refit, the first from the combination's optimum on "
-                        "the data (default 2)")
+                        "the data (default 1)")
     add_fit_options(p)
     p.add_argument("--output", metavar="DIR",
                    help="write recovery.json, confusion.csv, figures/confusion.png, and the "

@@ -6,6 +6,9 @@ Public API
 - writing plugins: :data:`hookimpl`, :func:`param`, :class:`ParameterSet`,
   :class:`ActivationModel`, :class:`EccentricBranch`, :class:`SeriesElement`
 - simulation: :class:`Protocol`, :func:`simulate_ice`
+- data and comparison: :func:`load_dataset`, :class:`Dataset`, :func:`compare`,
+  :class:`Ranking`
+- identifiability: :func:`profile` (profile likelihoods), :func:`recover` (model recovery)
 """
 from __future__ import annotations
 
@@ -23,7 +26,9 @@ __all__ = [
     "__version__", "hookimpl", "param", "ParameterSet", "ActivationModel", "EccentricBranch",
     "SeriesElement", "MusclebenchError", "ParameterError", "ProtocolError", "PluginError",
     "DatasetError", "SimulationError", "IllPosedStateError", "FitError",
-    "get_registry", "combinations", "combination", "Protocol", "simulate_ice",
+    "get_registry", "build_registry", "combinations", "combination", "Combination",
+    "ModelParameters", "Protocol", "simulate_ice", "ICEResult", "load_dataset", "Dataset",
+    "Trial", "compare", "Ranking", "profile", "recover",
 ]
 
 
@@ -45,4 +50,14 @@ def __getattr__(name: str):
         import importlib
 
         return getattr(importlib.import_module(f"{__name__}.comparison"), name)
+    if name == "profile":
+        from .profile_likelihood import profile
+        return profile
+    if name == "recover":
+        from .recovery import recover
+        return recover
     raise AttributeError(f"module 'musclebench' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -214,3 +214,14 @@ def test_unconverged_warning_only_for_fits_that_could_change_the_lead(capsys):
     assert "at most half of the starts reached the best optimum for b/x/s;" in err
     assert "the best start of b/x/s stopped at the evaluation budget" in err
     assert "c/x/s" not in err and "a/x/s" not in err
+
+
+def test_report_counts_scipy_tests_over_converged_starts_only():
+    from musclebench.fit.optimise import FitResult
+    from musclebench.report.compare_report import _stops_summary
+
+    res = FitResult("a/b/c", ("a", "b", "c"), "ok", start_sse=[1.0, 1.0, 2.0, 3.0],
+                    start_stops=["converged", "converged", "budget", "abandoned"],
+                    start_criteria=["ftol", "xtol", "xtol", "ftol"], n_rejected=2)
+    assert _stops_summary(res) == ("2 converged (1 by ftol, 1 by xtol), 1 abandoned, 1 budget; "
+                                   "2 start points could not be simulated")

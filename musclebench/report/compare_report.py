@@ -84,10 +84,10 @@ def _stops_summary(res) -> str:
         if not n:
             continue
         text = f"{n} {stop}"
-        if stop == "converged":
-            crit = [f"{res.start_criteria.count(c)} by {c}" for c in ("gtol", "ftol", "xtol",
-                                                                       "ftol+xtol")
-                    if c in res.start_criteria]
+        if stop == "converged":  # SciPy's test of the last run, of the converged starts only
+            conv = [c for c, x in zip(res.start_criteria, res.start_stops) if x == "converged"]
+            crit = [f"{conv.count(c)} by {c}" for c in ("gtol", "ftol", "xtol", "ftol+xtol")
+                    if c in conv]
             text += f" ({', '.join(crit)})" if crit else ""
         parts.append(text)
     out = ", ".join(parts)

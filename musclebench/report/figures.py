@@ -72,6 +72,8 @@ def waterfall_figure(results: Sequence) -> "object":
     """Waterfall of every successful fit: the final SSE of each start, sorted, relative to the
     fit's best (log scale), marked by why the start stopped; failed starts drawn at the top."""
     plt = _plt()
+    from matplotlib.ticker import MaxNLocator
+
     from ..fit.optimise import SAME_OPTIMUM_RTOL
 
     ok = [r for r in results if r.ok and r.start_sse]
@@ -98,6 +100,7 @@ def waterfall_figure(results: Sequence) -> "object":
         ax.set_ylim(5e-8, top * 2)
         ax.set_title(res.combination, fontsize=7)
         ax.tick_params(labelsize=7)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     for ax in list(axes.flat)[len(ok):]:
         ax.set_visible(False)
     for ax in axes[:, 0]:

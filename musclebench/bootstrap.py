@@ -22,7 +22,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .comparison import Ranking, fit_combination, problem_for, rank_rows
+from .comparison import Ranking, fit_combination, fitted_curves, rank_rows
 from .data.dataset import Dataset, Trial
 from .errors import FitError
 from .executors import counting, run_tasks
@@ -32,7 +32,7 @@ from .model.combination import Combination
 from .verdict import ROLES
 
 __all__ = ["BootstrapResult", "block_resample", "replicate_datasets", "leading",
-           "refit_replicates", "bootstrap"]
+           "refit_replicates", "winner", "bootstrap"]
 
 
 @dataclass
@@ -123,7 +123,9 @@ def leading(ranking: Ranking, top: int = 3) -> list[str]:
     return chosen
 
 
-def _winner(results: Sequence[FitResult]) -> Optional[str]:
+def winner(results: Sequence[FitResult]) -> Optional[str]:
+    """The combination with the lowest corrected AIC among ``results`` (the naive one if it has
+    none), as the ranking orders them; ``None`` if no fit succeeded."""
     rows = [r for r in rank_rows(list(results)) if r["status"] == "ok"]
     if not rows:
         return None
@@ -188,9 +190,7 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
         raise FitError("bootstrap: no combination was fitted")
     gen = min(ok, key=lambda r: (r.sse, r.combination))
     by_name = {c.name: c for c in combos}
-    problem = problem_for(dataset, by_name[gen.combination], ranking.settings)
-    x = np.array([gen.values[k] for k in problem.names])
-    curves = problem.forward.forces(x)
+    curves = fitted_curves(dataset, by_name[gen.combination], ranking.settings, gen)
     names = [c for c in leading(ranking, top) if c in by_name]
     reps = replicate_datasets(dataset, curves, n, seed)
     seeds = [int(ranking.settings.seed) + 7919 * (r + 1) for r in range(n)]
@@ -200,5 +200,5 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
     out = BootstrapResult(dataset.name, gen.combination, names, int(seed))
     out.failures = [f"replicate {r}: {res.message}" for r, rs in enumerate(per_rep)
                     for res in rs if not res.ok]
-    out.winners = [_winner(rs) for rs in per_rep]
+    out.winners = [winner(rs) for rs in per_rep]
     return out

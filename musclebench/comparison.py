@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence
 
+import numpy as np
+
 from . import __version__
 from .errors import FitError, MusclebenchError
 from .executors import run_tasks
@@ -80,6 +82,14 @@ def problem_for(dataset, combination: Combination, settings: CompareSettings,
         bounds={n: (lo, hi) for n, lo, hi in settings.bounds if n in combination.specs()},
         start=start,
     )
+
+
+def fitted_curves(dataset, combination: Combination, settings: CompareSettings,
+                  result: FitResult) -> list[np.ndarray]:
+    """Model forces of a fitted combination (``result``) at the sample times of every trial
+    of ``dataset`` (raises the simulation error if a trial cannot be simulated)."""
+    problem = problem_for(dataset, combination, settings)
+    return problem.forward.forces(np.array([result.values[k] for k in problem.names]))
 
 
 def fit_combination(dataset, combination: Combination, settings: CompareSettings,

@@ -38,13 +38,13 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
-from . import __version__
 from .comparison import CompareSettings, compare, problem_for
+from .comparison import _fingerprint as fit_fingerprint
 from .errors import FitError, MusclebenchError
 from .executors import counting, run_tasks
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .report.files import write_json
+from .report.files import safe_filename, write_json
 
 __all__ = ["THRESHOLD_95", "threshold", "ProfilePoint", "ParameterProfile", "ProfileResult",
            "profile_parameter", "profile"]
@@ -284,22 +284,16 @@ def _interval(prof: ParameterProfile, estimate: float
                 break
         ends.append(end)
     crossed = sum(e is not None for e in ends)
-    return (ends[0], ends[1]), {2: "identifiable", 1: "one-sided", 0: "flat"}[crossed]
+    return (ends[0], ends[1]), KINDS[2 - crossed]
 
 
 def _fingerprint(dataset_hash: str, combination: Combination, settings: CompareSettings,
                  fit: FitResult, name: str, points: int, bound: float) -> str:
-    from .kernel.compose import kernel_digest
-    from ._compare_checks import code_identity
-
-    parts = [__version__, "profile", dataset_hash, combination.name, settings.to_dict(),
-             code_identity(combination), kernel_digest(combination), fit.sse,
+    """The comparison's fingerprint of the fit (version, data, settings, code), with the fit
+    found and the profile's own settings."""
+    parts = [fit_fingerprint(dataset_hash, combination, settings), "profile", fit.sse,
              sorted(fit.values.items()), name, points, bound, STEP_GROWTH]
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
-
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
 def profile(dataset, combination: Combination, parameters: Optional[Sequence[str]] = None,
@@ -360,7 +354,7 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
     found: dict[str, ParameterProfile] = {}
     if resume and pdir is not None:
         for n in names:
-            cached = _load(pdir / f"{_safe(n)}.json",
+            cached = _load(pdir / f"{safe_filename(n)}.json",
                            _fingerprint(dataset_hash, combination, settings, fit, n, points,
                                         bound))
             if cached is not None:
@@ -373,7 +367,7 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
     def done(i: int, prof: ParameterProfile) -> None:
         found[prof.parameter] = prof
         if pdir is not None and prof.status == "ok":
-            write_json(pdir / f"{_safe(prof.parameter)}.json", {
+            write_json(pdir / f"{safe_filename(prof.parameter)}.json", {
                 "fingerprint": _fingerprint(dataset_hash, combination, settings, fit,
                                             prof.parameter, points, bound),
                 "profile": prof.to_dict()})

@@ -22,8 +22,8 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .bootstrap import _winner, refit_replicates, replicate_datasets
-from .comparison import Ranking, problem_for
+from .bootstrap import refit_replicates, replicate_datasets, winner
+from .comparison import Ranking, fitted_curves
 from .errors import FitError
 from .model.combination import Combination
 
@@ -135,10 +135,9 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
     if bad:
         raise FitError(f"--generator: {', '.join(bad)} not fitted successfully in this "
                        f"comparison (fitted: {', '.join(fitted)})")
+
     def curves_of(name: str) -> list[np.ndarray]:
-        problem = problem_for(dataset, by_name[name], ranking.settings)
-        values = ranking.results[name].values
-        return problem.forward.forces(np.array([values[k] for k in problem.names]))
+        return fitted_curves(dataset, by_name[name], ranking.settings, ranking.results[name])
 
     best = min(fitted, key=lambda n: (ranking.results[n].sse, n))
     noise = [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves_of(best))]
@@ -155,9 +154,7 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
     out = RecoveryResult(dataset.name, gens, fitted, int(replicates), int(seed))
     out.winners = {g: [] for g in gens}
     for i, (g, fits) in enumerate(zip(owner, per_rep)):
-        out.winners[g].append(_winner(fits))
+        out.winners[g].append(winner(fits))
         out.failures += [f"{g} replicate {i % replicates}: {res.message}" for res in fits
                          if not res.ok]
     return out
-
-

@@ -389,7 +389,8 @@ def _datasets(args: Any) -> None:
 
 
 _CHECKS = {
-    "compare": _compare, "profile": _profile, "recover": _recover, "simulate": _simulate, "sensitivity": _sensitivity,
+    "compare": _compare, "profile": _profile, "recover": _recover, "simulate": _simulate,
+    "sensitivity": _sensitivity,
     "velocities": _velocities, "design": _design, "emd": _emd, "datasets": _datasets,
 }
 

@@ -12,7 +12,6 @@ from ._fit_options import add_fit_options, add_role_options, fit_kwargs, selecte
 # and --help do not pay for them.
 
 
-
 def register(sub) -> None:
     p = sub.add_parser("compare", help="fit every sub-model combination to a dataset and rank them",
                        description=__doc__)

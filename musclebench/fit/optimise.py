@@ -204,7 +204,6 @@ class _Objective:
         self.cache: tuple[Optional[np.ndarray], np.ndarray, Optional[str]] = (None, np.empty(0),
                                                                               None)
         self.jac_cache: tuple[Optional[np.ndarray], np.ndarray] = (None, np.empty((0, 0)))
-        self.failure: Optional[str] = None
         self.nfev = 0
         # the lowest-SSE point evaluated without error: lmfit ends a run stopped by its budget at
         # the *last* point evaluated, which may be a rejected trial step
@@ -220,9 +219,7 @@ class _Objective:
             return cr.copy(), cerr
         r, err = self.problem.safe_residuals(x)
         self.nfev += 1
-        if err:
-            self.failure = err
-        elif float(r @ r) < self.best[0]:
+        if not err and float(r @ r) < self.best[0]:
             self.best = (float(r @ r), x.copy())
         self.cache = (x.copy(), r, err)
         return r.copy(), err
@@ -325,11 +322,10 @@ class _Run:
     index: int
     obj: "_Objective"
     x: np.ndarray
-    sse: float = math.inf
+    sse: float = math.inf  # finite once a run ended at a point that can be simulated
     criterion: str = "none"
     stop: str = ""
     runs: int = 0
-    ok: bool = False  # at least one run ended at a point that can be simulated
 
 
 class _Starts:
@@ -393,7 +389,7 @@ class _Starts:
         try:
             new = mini.least_squares(jac=obj.jacobian, max_nfev=self.max_nfev, x_scale="jac",
                                      ftol=ftol, xtol=XTOL, gtol=GTOL)
-            xn = obj.vector(new.params) if obj.best[1] is None else obj.best[1]
+            xn = obj.best[1]  # primed by begin() with the start point
             r, err = obj.at(xn)
             if err:
                 raise MusclebenchError(err)
@@ -403,7 +399,7 @@ class _Starts:
             run.criterion, run.stop = "none", "failed"
             return
         previous = run.sse
-        run.sse, run.criterion, run.x, run.ok = float(r @ r), _criterion(new), xn, True
+        run.sse, run.criterion, run.x = float(r @ r), _criterion(new), xn
         if run.sse < self._best_sse():
             self.best = (run.sse, run.x)
         if previous - run.sse <= STATIONARY_RTOL * run.sse:
@@ -421,8 +417,7 @@ class _Starts:
             else:
                 self._step(run)
         self.nfev += run.obj.nfev
-        sse = run.sse if run.ok else math.inf
-        self.sse[run.index], self.stops[run.index] = sse, run.stop
+        self.sse[run.index], self.stops[run.index] = run.sse, run.stop
         self.criteria[run.index] = run.criterion
         return run.stop
 
@@ -521,9 +516,7 @@ def residual_structure(problem: FitProblem, r: np.ndarray, err: Optional[str] = 
 
 
 def _criterion(res) -> str:
-    """Which of SciPy's tests stopped a start (see ``CRITERIA``)."""
-    if res is None:
-        return "none"
+    """Which of SciPy's tests stopped a run (see ``CRITERIA``)."""
     if getattr(res, "aborted", False):
         return "budget"
     return {0: "budget", 1: "gtol", 2: "ftol", 3: "xtol", 4: "ftol+xtol"}.get(

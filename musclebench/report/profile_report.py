@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..profile_likelihood import ParameterProfile, ProfileResult
 from .figures import _plt, save
-from .files import atomic_write, format_csv, provenance, write_json
+from .files import atomic_write, format_csv, provenance, safe_filename, write_json
 
 POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
 INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "kind",
@@ -55,16 +55,12 @@ def write_profile_outputs(result: ProfileResult, output, settings: dict) -> Path
     for name, prof in result.profiles.items():
         if prof.status != "ok":
             continue
-        path = out / "figures" / f"{_safe(name)}.png"
+        path = out / "figures" / f"{safe_filename(name)}.png"
         save(profile_figure(prof, result.combination), path)
         names[name] = path.name
     report = out / "report.md"
     atomic_write(report, render_markdown(result, names))
     return report
-
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
 def _f(v, fmt=".4g") -> str:

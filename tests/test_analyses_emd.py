@@ -4,14 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from musclebench.analyses import load_fit_values, switching_from_values
+from musclebench.analyses import switching_from_values
 from musclebench.analyses.emd import (
     change_point, emd, fit_switching, noise_level,
 )
 from musclebench.cli import main
 from musclebench.data.dataset import Dataset, Trial
 from musclebench.data.synthetic import piglet_synthetic
-from musclebench.errors import MusclebenchError
+from musclebench.fit.optimise import FitResult
+from musclebench.report.files import dumps
 
 
 @pytest.fixture(scope="module")
@@ -107,32 +108,17 @@ def test_recording_starting_after_rise_is_reported():
     assert r["onset_emd_ms"] is None and "baseline" in r["notes"]
 
 
-def test_load_fit_values_layouts(tmp_path):
-    a = tmp_path / "a.json"
-    a.write_text(json.dumps({"best": {"combination": "hatze/haeufle2014/haeufle2014",
-                                      "values": {"ce.A_rel0": 0.2, "switch.h085.t_on": 0.105}}}))
-    fv = load_fit_values(a)
-    assert fv.combination == "hatze/haeufle2014/haeufle2014"
-    assert fv.parameters() == {"ce.A_rel0": 0.2}
-    b = tmp_path / "b.json"
-    b.write_text(json.dumps({"ranking": [{"combination": {"activation": "zajac",
-                                                          "eccentric": "haeufle2014",
-                                                          "series": "undamped"},
-                                          "values": {"activation.tau": 0.03}}]}))
-    assert load_fit_values(b).combination == "zajac/haeufle2014/undamped"
-    c = tmp_path / "c.json"
-    c.write_text("{not json")
-    with pytest.raises(MusclebenchError, match="not readable"):
-        load_fit_values(c)
-
-
 def test_cli_emd(tmp_path, capsys, piglet):
     from musclebench.data.dataset import write_dataset
     d = tmp_path / "ds"
     write_dataset(piglet.subset(["h100", "h110"]), d)
+    # a fits/<combination>.json of `musclebench compare --output` (load_fit_values' layouts
+    # are tested in test_analyses_fit_values.py)
+    values = {"switch.h100.t_on": 0.1065, "switch.h100.t_off": 1.1071}
+    result = FitResult("hatze/haeufle2014/haeufle2014", ("hatze", "haeufle2014", "haeufle2014"),
+                       "ok", values=values, free=list(values), sse=1.0, n_points=100)
     fit = tmp_path / "fit.json"
-    fit.write_text(json.dumps({"values": {"switch.h100.t_on": 0.1065,
-                                          "switch.h100.t_off": 1.1071}}))
+    fit.write_text(dumps({"fingerprint": "-", "result": result.to_dict()}))
     rc = main(["emd", str(d), "--fit-result", str(fit), "--replicates", "2", "--format",
                "json", "--output", str(tmp_path / "out")])
     assert rc == 0
@@ -141,20 +127,3 @@ def test_cli_emd(tmp_path, capsys, piglet):
     assert h100["model_on_emd_ms"] == pytest.approx(6.5)
     assert (tmp_path / "out" / "emd.png").exists()
     assert main(["emd", str(tmp_path / "missing")]) != 0
-
-
-def test_load_fit_values_compare_output(tmp_path):
-    # the layout of `musclebench compare --output DIR`: ranking.json with fits by combination
-    out = tmp_path / "cmp"
-    (out / "fits").mkdir(parents=True)
-    fits = {"zajac/haeufle2014/haeufle2014": {"combination": "zajac/haeufle2014/haeufle2014",
-                                              "status": "ok", "values": {"activation.tau": 0.03}},
-            "hatze/haeufle2014/haeufle2014": {"combination": "hatze/haeufle2014/haeufle2014",
-                                              "status": "ok", "values": {"activation.m": 12.0}}}
-    ranking = [{"rank": 1, "combination": "hatze/haeufle2014/haeufle2014", "status": "ok"},
-               {"rank": 2, "combination": "zajac/haeufle2014/haeufle2014", "status": "ok"}]
-    (out / "ranking.json").write_text(json.dumps({"ranking": ranking, "fits": fits}))
-    for p in (out, out / "ranking.json"):
-        fv = load_fit_values(p)
-        assert fv.combination == "hatze/haeufle2014/haeufle2014"
-        assert fv.values == {"activation.m": 12.0}

@@ -7,6 +7,7 @@ from musclebench import combination
 from musclebench.analyses import PIGLET_LENGTHS
 from musclebench.analyses.velocities import velocities
 from musclebench.cli import main
+from musclebench.fit.optimise import FitResult
 
 REFERENCE = {
     "hatze": [(13.6, 7.4), (23.2, 9.8), (32.9, 12.6), (40.3, 15.4), (29.0, 20.0), (21.2, 21.0),
@@ -42,8 +43,10 @@ def test_failed_trial_reported_not_raised():
 
 def test_cli_fit_result(tmp_path, capsys):
     fit = tmp_path / "fit.json"
-    fit.write_text(json.dumps({"combination": "hatze/haeufle2014/haeufle2014",
-                               "values": {"ce.A_rel0": 0.2, "ce.B_rel0": 2.0}}))
+    values = {"ce.A_rel0": 0.2, "ce.B_rel0": 2.0}
+    result = FitResult("hatze/haeufle2014/haeufle2014", ("hatze", "haeufle2014", "haeufle2014"),
+                       "ok", values=values, free=list(values), sse=1.0, n_points=100)
+    fit.write_text(json.dumps(result.to_dict()))
     rc = main(["velocities", "--fit-result", str(fit), "--format", "json",
                "--output", str(tmp_path / "v")])
     assert rc == 0

@@ -1,4 +1,4 @@
-"""Analyses built on the simulator (docs/model.md §8 and issue 5).
+"""Analyses built on the simulator (docs/analyses.md; reference values in docs/model.md §8).
 
 - :mod:`~musclebench.analyses.sensitivity`: relative local sensitivities S_p(t) of F_MTC.
 - :mod:`~musclebench.analyses.emd`: electromechanical delay from force alone and from fits.
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
@@ -36,7 +36,7 @@ def trial_label(l_mtc: float) -> str:
 
 @dataclass(frozen=True)
 class FitValues:
-    """Fitted values read from a JSON file.
+    """Fitted values read from a JSON file by :func:`load_fit_values`.
 
     Attributes
     ----------
@@ -44,51 +44,58 @@ class FitValues:
         Qualified parameter names (``ce.A_rel0``) and switching times
         (``switch.<trial_id>.t_on`` / ``.t_off``) to values.
     combination
-        ``activation/eccentric/series`` if the file names it, else ``None``.
+        ``activation/eccentric/series`` of the fit.
     source
         The file.
+    result
+        The :class:`~musclebench.fit.optimise.FitResult` the values come from.
     """
 
     values: Mapping[str, float]
     combination: Optional[str] = None
     source: Optional[str] = None
-    extra: Mapping[str, Any] = field(default_factory=dict)
+    result: Any = None
 
     def parameters(self) -> dict[str, float]:
         """The model parameters only (no switching times)."""
         return {k: v for k, v in self.values.items() if not k.startswith("switch.")}
 
 
-def _combination_name(obj: Any) -> Optional[str]:
-    if not isinstance(obj, Mapping):
-        return None
-    c = obj.get("combination")
-    if isinstance(c, str):
-        return c
-    if isinstance(c, Mapping):
-        parts = [c.get(r) for r in ("activation", "eccentric", "series")]
-        if all(isinstance(p, str) for p in parts):
-            return "/".join(parts)  # type: ignore[arg-type]
-        if isinstance(c.get("name"), str):
-            return c["name"]
-    if isinstance(c, (list, tuple)) and len(c) == 3 and all(isinstance(p, str) for p in c):
-        return "/".join(c)
-    return None
+#: The layouts :func:`load_fit_values` reads, for its error message.
+FIT_LAYOUTS = ("fits/<combination>.json of 'musclebench compare --output' (a \"result\")",
+               "its ranking.json (\"ranking\" and \"fits\"), or the output directory",
+               "profile.json of 'musclebench profile --output' (a \"fit\")",
+               "a FitResult.to_dict()")
 
 
 def load_fit_values(path: str | Path) -> FitValues:
-    """Read fitted values from a JSON file.
+    """Read the values of one successful fit from a JSON file musclebench wrote.
 
-    Accepted layouts (first match wins): a FitResult-like object ``{"values": {...}}`` (e.g.
-    ``compare --output DIR``'s ``fits/<combination>.json``); the comparison's
-    ``ranking.json`` (``{"ranking": [...], "fits": {name: FitResult}}``: the best-ranked
-    successful fit), or its directory; ``{"best": {"values": {...}}}`` or
-    ``{"ranking"|"rows"|"results": [{...}, ...]}`` (the first entry with values); or a flat
-    ``{qualified name: value}`` mapping. The combination is read from a ``"combination"`` key
-    next to the values when present.
+    The layout is told by its keys, and the fit in it is read by the strict
+    :meth:`musclebench.fit.optimise.FitResult.from_dict`:
+
+    - ``{"result": FitResult, "fingerprint": ...}``: a ``fits/<combination>.json`` of
+      ``musclebench compare --output DIR`` (``musclebench profile --output`` saves its fit the
+      same way);
+    - ``{"ranking": [rows], "fits": {name: FitResult}, ...}``: ``DIR/ranking.json``, or ``DIR``
+      itself: the best-ranked successful fit (as :attr:`musclebench.comparison.Ranking.best`);
+    - ``{"analysis": "profile likelihood", "fit": FitResult, ...}``: ``profile.json`` of
+      ``musclebench profile --output``;
+    - a ``FitResult.to_dict()`` itself.
+
+    Raises
+    ------
+    MusclebenchError
+        Naming the file: not readable JSON, another layout, a fit that is not a FitResult, or
+        a failed fit.
+    ParameterError
+        If a fitted value is not a finite number.
     """
     path = Path(path)
-    if path.is_dir() and (path / "ranking.json").is_file():
+    if path.is_dir():
+        if not (path / "ranking.json").is_file():
+            raise MusclebenchError(f"fit result {path}: a directory without ranking.json "
+                                   "(expected the output directory of 'musclebench compare')")
         path = path / "ranking.json"
     from ..data.dataset import read_input
 
@@ -103,47 +110,57 @@ def load_fit_values(path: str | Path) -> FitValues:
             f"readable JSON ({exc})"
         raise MusclebenchError(msg) from None
 
-    candidates: list[Any] = []
-    if isinstance(doc, Mapping):
-        candidates.append(doc)
-        # musclebench compare --output: ranking.json {"ranking": [...], "fits": {name: FitResult}}
-        fits, ranking = doc.get("fits"), doc.get("ranking")
-        if isinstance(fits, Mapping) and fits:
-            best = None
-            if isinstance(ranking, list):
-                for row in ranking:
-                    if isinstance(row, Mapping) and row.get("status", "ok") == "ok" \
-                            and row.get("combination") in fits:
-                        best = row["combination"]
-                        break
-            if best is None:
-                best = next(iter(fits))
-            if isinstance(fits[best], Mapping):
-                candidates.append({"combination": best, **fits[best]})
-        for key in ("best", "fit", "result"):
-            if isinstance(doc.get(key), Mapping):
-                candidates.append(doc[key])
-        for key in ("ranking", "rows", "results", "fits"):
-            seq = doc.get(key)
-            if isinstance(seq, list) and seq and isinstance(seq[0], Mapping):
-                candidates.append(seq[0])
-                if isinstance(seq[0].get("fit"), Mapping):
-                    candidates.append(seq[0]["fit"])
-    for cand in candidates:
-        vals = cand.get("values")
-        if isinstance(vals, Mapping) and vals:
-            out = _numeric(vals, path)
-            name = _combination_name(cand) or _combination_name(doc)
-            return FitValues(out, name, str(path), {k: v for k, v in cand.items()
-                                                    if k != "values"})
-    if isinstance(doc, Mapping) and doc and all(
-            isinstance(k, str) and "." in k and isinstance(v, (int, float))
-            for k, v in doc.items()):
-        return FitValues(_numeric(doc, path), None, str(path))
-    raise MusclebenchError(
-        f"fit result {path}: found no fitted values (expected a 'values' mapping of qualified "
-        "names, as written by 'musclebench compare --output')"
-    )
+    if not isinstance(doc, Mapping):
+        blob, where = None, ""
+    elif isinstance(doc.get("ranking"), list) and isinstance(doc.get("fits"), Mapping):
+        blob, where = _best_ranked(doc, path)
+    elif "result" in doc:
+        blob, where = doc["result"], "[\"result\"]"
+    elif doc.get("analysis") == "profile likelihood" and "fit" in doc:
+        blob, where = doc["fit"], "[\"fit\"]"
+    elif {"combination", "key", "status"} <= set(doc):
+        blob, where = doc, ""
+    else:
+        blob, where = None, ""
+    if blob is None:
+        raise MusclebenchError(f"fit result {path}: not a layout musclebench writes (expected "
+                               + "; ".join(FIT_LAYOUTS) + ")")
+    result = _fit_result(blob, f"{path}{where}")
+    if not result.ok:
+        raise MusclebenchError(f"fit result {path}{where}: the fit of {result.combination} "
+                               f"failed ({result.message or 'no message'})")
+    return FitValues(_numeric(result.values, path), result.combination, str(path), result)
+
+
+def _best_ranked(doc: Mapping[str, Any], path: Path) -> tuple[Any, str]:
+    """The fit of the first successful row of a ranking.json."""
+    fits = doc["fits"]
+    for row in doc["ranking"]:
+        if isinstance(row, Mapping) and row.get("status") == "ok":
+            name = row.get("combination")
+            if name not in fits:
+                raise MusclebenchError(f"fit result {path}: the ranking names {name!r}, which "
+                                       "is not among its \"fits\"")
+            return fits[name], f"[\"fits\"][{name!r}]"
+    raise MusclebenchError(f"fit result {path}: the ranking has no successful fit")
+
+
+def _fit_result(blob: Any, where: str):
+    """``FitResult.from_dict(blob)``, its errors naming ``where``."""
+    from ..fit.optimise import FitResult
+
+    if not isinstance(blob, Mapping):
+        raise MusclebenchError(f"fit result {where}: expected a FitResult object, got "
+                               f"{type(blob).__name__}")
+    try:
+        result = FitResult.from_dict(dict(blob))
+    except KeyError as exc:
+        raise MusclebenchError(f"fit result {where}: not a FitResult (no {exc})") from None
+    except (TypeError, ValueError) as exc:
+        raise MusclebenchError(f"fit result {where}: not a FitResult ({exc})") from None
+    if not isinstance(result.values, Mapping):
+        raise MusclebenchError(f"fit result {where}: \"values\" is not a mapping")
+    return result
 
 
 def _numeric(vals: Mapping[str, Any], path: Path) -> dict[str, float]:

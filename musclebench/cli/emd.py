@@ -5,7 +5,7 @@ Examples
 ::
 
     musclebench emd datasets/piglet
-    musclebench emd datasets/piglet --fit-result out/compare/compare.json --output out/emd
+    musclebench emd datasets/piglet --fit-result out/compare/ranking.json --output out/emd
     musclebench emd out/guenther --no-calibrate --format json
 """
 from __future__ import annotations

@@ -6,7 +6,7 @@ Examples
 
     musclebench velocities
     musclebench velocities --activation zajac --format csv
-    musclebench velocities --dataset datasets/piglet --fit-result out/compare/compare.json
+    musclebench velocities --dataset datasets/piglet --fit-result out/compare/ranking.json
 """
 from __future__ import annotations
 

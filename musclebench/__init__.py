@@ -7,8 +7,11 @@ Public API
   :class:`ActivationModel`, :class:`EccentricBranch`, :class:`SeriesElement`
 - simulation: :class:`Protocol`, :func:`simulate_ice`
 - data and comparison: :func:`load_dataset`, :class:`Dataset`, :func:`compare`,
-  :class:`Ranking`
+  :class:`Ranking`, :class:`FitProblem` (one combination's fit: free parameters, residuals)
 - identifiability: :func:`profile` (profile likelihoods), :func:`recover` (model recovery)
+
+The subpackages and modules (``musclebench.data``, ``musclebench.fit``, ...) are attributes
+too, imported on first use.
 """
 from __future__ import annotations
 
@@ -28,8 +31,11 @@ __all__ = [
     "DatasetError", "SimulationError", "IllPosedStateError", "FitError",
     "get_registry", "build_registry", "combinations", "combination", "Combination",
     "ModelParameters", "Protocol", "simulate_ice", "ICEResult", "load_dataset", "Dataset",
-    "Trial", "compare", "Ranking", "profile", "recover",
+    "Trial", "compare", "Ranking", "FitProblem", "profile", "recover",
 ]
+
+#: Subpackages, reachable as attributes (``mb.data``) and imported on first use.
+SUBPACKAGES = ("analyses", "cli", "data", "fit", "kernel", "model", "report")
 
 
 def __getattr__(name: str):
@@ -50,14 +56,23 @@ def __getattr__(name: str):
         import importlib
 
         return getattr(importlib.import_module(f"{__name__}.comparison"), name)
+    if name == "FitProblem":
+        from .fit.problem import FitProblem
+        return FitProblem
     if name == "profile":
         from .profile_likelihood import profile
         return profile
     if name == "recover":
         from .recovery import recover
         return recover
+    if not name.startswith("_"):
+        import importlib
+        import importlib.util
+
+        if name in SUBPACKAGES or importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f"{__name__}.{name}")  # mb.data, mb.comparison, ...
     raise AttributeError(f"module 'musclebench' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | set(SUBPACKAGES))

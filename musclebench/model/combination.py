@@ -4,7 +4,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Iterator, Mapping, Optional
+from typing import Mapping, Optional
 
 from ..errors import ParameterError
 from ..parameters import ParamSpec, ParameterSet, specs, validate
@@ -143,8 +143,9 @@ class ModelParameters:
 
 
 def combinations(registry=None, activation=None, eccentric=None, series=None
-                 ) -> Iterator[Combination]:
-    """Every combination of registered sub-models, optionally restricted by name lists.
+                 ) -> list[Combination]:
+    """Every combination of registered sub-models, optionally restricted by name lists, as a
+    list (``len(combinations())`` is the number of combinations).
 
     Parameters
     ----------
@@ -162,8 +163,8 @@ def combinations(registry=None, activation=None, eccentric=None, series=None
             chosen.append(list(reg.submodels[role].values()))
         else:
             chosen.append([reg.get(role, n) for n in names])
-    for a, e, s in itertools.product(*chosen):
-        yield Combination(a, e, s)  # type: ignore[arg-type]
+    return [Combination(a, e, s)  # type: ignore[arg-type]
+            for a, e, s in itertools.product(*chosen)]
 
 
 def combination(activation: str, eccentric: str, series: str, registry=None) -> Combination:

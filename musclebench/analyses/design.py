@@ -18,7 +18,8 @@ allowed; a small ridge keeps the first, under-determined steps finite). The stan
 
 :func:`verify` checks the prediction: it simulates noisy data (seeded) under two experiments and
 refits the target and the nuisance parameters (and per-trial switching times) with the fitter of
-the comparisons from the truth, several times, and reports the empirical sd.
+the comparisons from the truth (:mod:`musclebench.analyses.refit`), several times, and reports
+the empirical sd.
 """
 from __future__ import annotations
 
@@ -30,10 +31,9 @@ import numpy as np
 
 from ..errors import MusclebenchError, SimulationError
 from ..model.combination import Combination, ModelParameters
-from ..fit.optimise import fit_problem
-from ..fit.problem import FitProblem
 from ..forward import TrialSetup, forces_at
 from ..simulate import Protocol
+from .refit import refit_trials
 from .sensitivity import force_jacobian
 
 __all__ = ["Candidate", "CandidateInfo", "DesignResult", "candidate_grid", "candidate_info",
@@ -314,13 +314,11 @@ def refit(comb: Combination, start: ModelParameters, experiment: Sequence[Candid
           data: Sequence[np.ndarray], names: Sequence[str], dt: float = 1e-3,
           switching: bool = True, max_nfev: int = 30,
           times: Optional[Sequence[np.ndarray]] = None) -> dict[str, Any]:
-    """Fit ``names`` and, with ``switching``, each ICE's t_on/t_off (within ±50 ms, as in a
-    comparison) to the simulated ``data`` of ``experiment``, from ``start``, one start.
+    """Refit ``names`` and, with ``switching``, each ICE's t_on/t_off to the simulated ``data``
+    of ``experiment``, from ``start``: :func:`musclebench.analyses.refit.refit_trials`, the
+    comparison's estimator, so the verification tests what a comparison would return.
 
-    The fit is the project's (:func:`musclebench.fit.optimise.fit_problem` on
-    :meth:`musclebench.fit.problem.FitProblem.from_trials`, points weighted equally): the
-    verification tests the estimator a comparison uses. ``times`` gives each ICE's sample
-    times (default every ``dt`` from 0 to its t_end).
+    ``times`` gives each ICE's sample times (default every ``dt`` from 0 to its t_end).
     Returns ``{"values": {...}, "switching": [(t_on, t_off), ...], "cost": ..., "status": ...,
     "nfev": ...}`` (cost = SSE/2).
     """
@@ -328,12 +326,7 @@ def refit(comb: Combination, start: ModelParameters, experiment: Sequence[Candid
         times = [c.protocol.times(dt) for c in experiment]
     setups = [TrialSetup(f"ice{j}", c.l_mtc, np.asarray(t, float), c.protocol)
               for j, (c, t) in enumerate(zip(experiment, times))]
-    problem = FitProblem.from_trials(comb, start, setups, data, names,
-                                     switching="per-trial" if switching else "fixed",
-                                     weighting="point")
-    res = fit_problem(problem, starts=1, max_nfev=max_nfev)
-    if not res.ok:
-        raise SimulationError(f"design refit failed: {res.message}")
+    res = refit_trials(comb, start, setups, data, names, switching, max_nfev, "design refit")
     sw = None
     if switching:
         sw = [(res.values[f"switch.{s.label}.t_on"], res.values[f"switch.{s.label}.t_off"])

@@ -1,4 +1,4 @@
-"""load_fit_values: the layouts musclebench writes, read through FitResult.from_dict; others refused."""
+"""load_fit_values: the layouts musclebench writes, through FitResult.from_dict; others refused."""
 import json
 
 import pytest

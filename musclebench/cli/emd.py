@@ -44,7 +44,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..analyses import load_fit_values
     from . import _analysis as _cli
-    from ..analyses.emd import COLUMNS, DetectorSettings, emd
+    from ..analyses.emd import COLUMNS, DetectorSettings, emd, emd_figure
     from ..data.dataset import load_dataset
 
     ds = load_dataset(args.path)
@@ -59,7 +59,7 @@ def run(args) -> int:
               seed=args.seed, model_source=source)
     rows = res.rows()
     _cli.write_outputs(args.output, "emd", res.to_dict(), rows,
-                       {"emd": res.figure()} if args.output else {}, _cli.settings_of(args))
+                       {"emd": emd_figure(res)} if args.output else {}, _cli.settings_of(args))
     if args.format == "json":
         import json
         from ..report.files import _json_default
@@ -71,21 +71,16 @@ def run(args) -> int:
              "change points of force rise/fall (se: 68 %% profile half-width); calibrated: "
              "wide-window change point minus its detection delay simulated with %s; model: "
              "fitted switching times%s; lag: onset/fall change point - calibrated switch.\n"
-             % (res.protocol.t_on, res.protocol.t_off, res.reference or "(not calibrated)",
+             % (res.protocol.t_on, res.protocol.t_off, res.reference_model or "(not calibrated)",
                 f" from {source}" if source else " (none given)"))
     return 0
 
 
 def _fit_now(ds, seed):
-    """Fit the reference combination (musclebench.fit if present, else a local refit)."""
+    """Fit the reference combination with the comparison's fitter (8 starts)."""
     from ..analyses import DEFAULT_COMBINATION
     from ..analyses.emd import fit_switching
     from ..model.combination import combination
 
     comb = combination(*DEFAULT_COMBINATION)
-    try:
-        import musclebench.fit.optimise  # noqa: F401
-        source = f"fit_problem({comb.name}, 8 starts)"
-        return fit_switching(ds, comb, starts=8, seed=seed), source
-    except ImportError:
-        return fit_switching(ds, comb, fitter="local"), f"local refit of {comb.name}"
+    return fit_switching(ds, comb, starts=8, seed=seed), f"fit_problem({comb.name}, 8 starts)"

@@ -279,6 +279,12 @@ def read_table(path: PathLike, options: TableOptions = TableOptions()) -> Table:
         rows = [next(csv.reader([ln], delimiter=delim)) for _, ln in numbered]
     lines = [i for i, _ in numbered]
     if options.header:
+        if delim is None and len(rows) > 1:
+            # whitespace: a header with spaces in its names ("time (ms)") split at 2+ spaces
+            width = max(len(r) for r in rows[1:])
+            wide_split = re.split(r"\s{2,}|\t", numbered[0][1].strip())
+            if len(rows[0]) != width and len(wide_split) == width:
+                rows[0] = wide_split
         head = [h.strip() for h in rows[0]]
         if all(_parse_number(h, options.decimal_comma) is not None for h in head if h):
             raise DatasetError(f"{p.name} line {lines[0]}: the first row {','.join(head)!r} "
@@ -550,7 +556,14 @@ def _file_trials(t: Table, o: TableOptions, long: bool, actions: list[str]) -> l
             file_lengths = t.scalars[str(o.length_column)]
         else:
             length_c = _one(t, o.length_column, "--length-column")
-    used = {tc} | {c for c in (trial_c, length_c) if c is not None}
+    roles = [("time", tc), ("trial", trial_c), ("length", length_c)]
+    given = [(r, c) for r, c in roles if c is not None]
+    for i, (r1, c1) in enumerate(given):
+        for r2, c2 in given[i + 1:]:
+            if c1 == c2:
+                raise DatasetError(f"{t.source}: {t.label(c1)} is given as the {r1} and the "
+                                   f"{r2} column")
+    used = {c for _, c in given}
     if o.force_columns:
         fcols: list[int] = []
         for spec in o.force_columns:
@@ -985,7 +998,8 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
                        for kk, vv in v.items()}
     ok, problems = metadata_problems(meta, where)
     if ok is None:
-        raise DatasetError(problems)
+        raise DatasetError([p + ("; --t-on, --t-off and --t-end are in seconds"
+                                 if "field 'protocol" in p else "") for p in problems])
 
     parent = out.parent
     created: list[Path] = []
@@ -1045,8 +1059,22 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
     return ImportReport(final, actions, counts)
 
 
+#: Hints appended to the loader's unit-related problems (phrase in the message → hint).
+_HINTS = {"lengths are in metres": "give --length-unit mm (or cm) if the source is not in m",
+          "forces must be in newtons": "give --force-unit mN if the source is in mN",
+          "forces are in newtons": "give --force-unit mN or kN if the source is not in N",
+          "times or protocol in ms": "--t-on/--t-off/--t-end are in s; give --time-unit ms "
+                                     "if the source times are in ms"}
+_LOADER_PREFIX = re.compile(r"^(?:dataset [^:]*: )?trials\.csv(?: line \d+)?: ")
+
+
 def _with_origin(problem: str, origin: Mapping[str, str]) -> str:
-    """A loader problem with the source of the trials it names appended."""
+    """A loader problem in the terms of the sources: no reference to lines of the written
+    ``trials.csv``, the source of the trials it names appended, a hint for unit mistakes."""
+    problem = _LOADER_PREFIX.sub("", problem).replace(f"{TOML_NAME} field", "metadata field")
+    for phrase, hint in _HINTS.items():
+        if phrase in problem:
+            problem += f"; {hint}"
     found = [f"{tid!r} = {src}" for tid, src in origin.items() if f"{tid!r}" in problem]
     if not found:
         return problem

@@ -44,7 +44,8 @@ from .laws import fingerprint, jittable, laws_of
 #: Template modules, in the order their source is copied into a kernel.
 TEMPLATES = (status, equilibrium, interface)
 #: Kernel functions compiled as calls; every other one (the laws, the glue, the small helpers
-#: of the equilibrium) is inlined by numba into its caller, which halves the time per ICE.
+#: of the equilibrium) is inlined by numba into its caller, which takes about half the time per
+#: ICE of compiling each as a call (docs/fitting.md, "Benchmarks", has the measured timings).
 NOT_INLINED = ("root_on_side", "ce_velocity", "initial_length")
 #: The interface functions of a kernel and their signatures (compiled eagerly, cached on disk).
 ENTRY_POINTS = {"rhs": integrator.RHS_SIG, "outputs": integrator.OUTPUTS_SIG,

@@ -11,6 +11,7 @@ from musclebench.analyses.emd import (
 from musclebench.cli import main
 from musclebench.data.dataset import Dataset, Trial
 from musclebench.data.synthetic import piglet_synthetic
+from musclebench.errors import MusclebenchError
 from musclebench.fit.optimise import FitResult
 from musclebench.report.files import dumps
 
@@ -127,3 +128,16 @@ def test_cli_emd(tmp_path, capsys, piglet):
     assert h100["model_on_emd_ms"] == pytest.approx(6.5)
     assert (tmp_path / "out" / "emd.png").exists()
     assert main(["emd", str(tmp_path / "missing")]) != 0
+
+
+def test_figure_is_a_function_of_the_result_and_needs_the_samples(piglet):
+    from musclebench.analyses.emd import TrialEMD, emd_figure
+
+    res = emd(piglet.subset(["h100"]), calibrate=False)
+    tr = res.trials[0]
+    assert tr.time is not None and tr.force is not None
+    assert len(emd_figure(res).axes) == 2
+    bare = TrialEMD(tr.trial, tr.l_mtc, tr.noise_sd, tr.onset, tr.fall, tr.nominal)
+    res.trials = [bare]
+    with pytest.raises(MusclebenchError, match="needs each trial's samples"):
+        emd_figure(res)

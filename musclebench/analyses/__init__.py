@@ -5,6 +5,8 @@
 - :mod:`~musclebench.analyses.design`: isometric protocols that carry most information about
   one parameter (expected standard errors from the Fisher information).
 - :mod:`~musclebench.analyses.velocities`: peak CE velocities as % of v_max.
+- :mod:`~musclebench.analyses.refit`: the comparison's fitter on in-memory trials from a given
+  point (design verification, EMD's model-based switching times).
 
 Shared helpers here: the eight piglet MTC lengths, reading a dataset into (lengths, protocol,
 parameters) and reading fitted values from a JSON file.

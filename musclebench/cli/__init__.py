@@ -2,7 +2,9 @@
 
 Every command module defines ``register(subparsers)``, which adds its parser and sets
 ``func(args) -> int``. User errors (:class:`musclebench.MusclebenchError`) are printed as one
-message and exit non-zero; no traceback.
+message and exit non-zero; no traceback. ``--version`` and ``--quiet`` are added here, the
+latter to every command too (``musclebench --quiet compare ...`` and ``musclebench compare ...
+--quiet`` are the same).
 """
 from __future__ import annotations
 
@@ -27,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Rank Hill-type muscle sub-models against isometric contraction experiments.",
     )
     parser.add_argument("--version", action="version", version=f"musclebench {__version__}")
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="no progress and no informational messages on stderr (warnings "
+                             "and errors are still shown); also an option of every command")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
@@ -36,7 +41,20 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # command not built yet
             raise
         module.register(sub)
+    _add_quiet(sub)
     return parser
+
+
+def _add_quiet(subparsers: argparse._SubParsersAction) -> None:
+    """``--quiet`` on every (sub)command parser; SUPPRESS keeps a command parser's default
+    from overwriting a ``--quiet`` given before the command."""
+    for p in subparsers.choices.values():
+        if "--quiet" not in p._option_string_actions:
+            p.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS,
+                           help="no progress or informational messages on stderr")
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                _add_quiet(action)
 
 
 class Terminated(BaseException):
@@ -58,6 +76,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     import threading
     import warnings
 
+    from ._common import set_quiet
     from ._validate import check, output_lock_dir
 
     parser = build_parser()
@@ -75,6 +94,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     warnings.filterwarnings("always", category=DatasetWarning)
     warnings.showwarning = _show_warning
     lock = None
+    set_quiet(getattr(args, "quiet", False))
     try:
         check(args)  # every option, before any work (UsageError: exit 2)
         lock_dir = output_lock_dir(args)
@@ -107,6 +127,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     finally:
         if lock is not None:
             lock.release()
+        set_quiet(False)
         warnings.showwarning = old_show
         warnings.filters[:] = old_filters
         if old_term is not None:

@@ -12,26 +12,31 @@ from ..analyses import DEFAULT_COMBINATION, dataset_setup, load_fit_values, pars
 
 def add_model_options(parser, lengths: bool = True, dataset: bool = True, fit: bool = True,
                       multi: bool = True) -> None:
-    what = "NAMES" if multi else "NAME"
-    h = " (comma-separated list)" if multi else ""
-    parser.add_argument("--activation", metavar=what, default=None,
-                        help=f"activation model{h} (default {DEFAULT_COMBINATION[0]})")
-    parser.add_argument("--eccentric", metavar=what, default=None,
-                        help=f"eccentric branch{h} (default {DEFAULT_COMBINATION[1]})")
-    parser.add_argument("--series", metavar=what, default=None,
-                        help=f"series element{h} (default {DEFAULT_COMBINATION[2]})")
+    from ._common import add_list
+
+    for role, default in zip(("activation", "eccentric", "series"), DEFAULT_COMBINATION):
+        what = {"activation": "activation model", "eccentric": "eccentric branch",
+                "series": "series element"}[role]
+        if multi:
+            add_list(parser, f"--{role}", metavar="NAMES",
+                     help=f"{what}s: one result per combination (repeat or comma-separate; "
+                          f"default {default})")
+        else:
+            parser.add_argument(f"--{role}", metavar="NAME", default=None,
+                                help=f"{what} (default {default})")
     parser.add_argument("--preset", default=None,
                         help="parameter preset (default: the dataset's, else piglet)")
-    parser.add_argument("--set", action="append", metavar="NAME=VALUE", default=None,
-                        help="override a parameter, e.g. --set activation.m=12 (repeatable)")
+    add_list(parser, "--set", nargs="+", metavar="NAME=VALUE", assignments=True,
+             help="override parameters, e.g. --set activation.m=12 (repeat or "
+                  "comma-separate)")
     if dataset:
         parser.add_argument("--dataset", metavar="PATH", default=None,
                             help="take MTC lengths, protocol, preset and fixed parameters "
                                  "from a dataset")
     if lengths:
-        parser.add_argument("--l-mtc", metavar="METRES", action="append", default=None,
-                            help="MTC lengths [m], comma-separated (default: the eight piglet "
-                                 "lengths 0.0523..0.0677)")
+        add_list(parser, "--l-mtc", metavar="METRES",
+                 help="MTC lengths [m] (repeat or comma-separate; default: the eight piglet "
+                      "lengths 0.0523..0.0677)")
         parser.add_argument("--t-on", type=float, default=None, help="t_on [s] (default 0.1)")
         parser.add_argument("--t-off", type=float, default=None, help="t_off [s] (default 1.1)")
         parser.add_argument("--t-end", type=float, default=None, help="t_end [s] (default 1.5)")
@@ -49,10 +54,10 @@ def add_output_options(parser) -> None:
                         help="also write JSON, CSV and figures (PNG) into DIR (atomically)")
 
 
-def _names(text: Optional[str], default: str) -> list[str]:
-    if not text:
-        return [default]
-    return [x.strip() for x in text.split(",") if x.strip()]
+def _names(value, default: str) -> list[str]:
+    from ._common import as_list
+
+    return as_list(value) or [default]
 
 
 def combinations_from(args) -> list:

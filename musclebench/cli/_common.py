@@ -1,8 +1,12 @@
-"""Helpers shared by the command modules: output formats and parameter options."""
+"""Helpers shared by the command modules: output formats, list-valued and parameter options,
+and the quiet switch (progress and informational lines on stderr)."""
 from __future__ import annotations
 
+import argparse
 import json
+import re
 import sys
+import time
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from ..errors import ParameterError
@@ -15,6 +19,168 @@ def add_format(parser, choices: Sequence[str] = ("table", "json", "csv"), defaul
                         help=f"output format (default {default})")
 
 
+# -- list-valued options ---------------------------------------------------------------------
+#: A comma that starts another item of an assignment list: not one followed by a number, which
+#: belongs to a value (``--bounds ce.A_rel0=0.05,0.5,activation.beta=0.1,1``).
+_ITEM_COMMA = re.compile(r",(?!\s*[-+.\d])")
+
+
+def split_items(text: str, assignments: bool = False) -> list[str]:
+    """The items of one comma-separated value, stripped (empty ones dropped).
+
+    ``assignments``: the items are ``NAME`` or ``NAME=VALUE[,VALUE]``, so a comma followed by a
+    number stays inside its value (``a=0.1,1,b=2`` is ``["a=0.1,1", "b=2"]``).
+    """
+    parts = _ITEM_COMMA.split(text) if assignments else text.split(",")
+    return [x.strip() for x in parts if x.strip()]
+
+
+class ListOption(argparse.Action):
+    """One list from repeated flags, comma-separated values and (with ``nargs="+"``) several
+    values after one flag: ``--activation hatze --activation zajac``, ``--activation
+    hatze,zajac`` and ``--fit a b`` give the same list. A flag given again extends the list
+    (the default, if any, is replaced). A value that names nothing (``--series ,``) is noted in
+    ``namespace._empty_lists`` for :func:`musclebench.cli._validate.names_given` to refuse."""
+
+    def __init__(self, option_strings, dest, assignments: bool = False, **kwargs):
+        self.assignments = assignments
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        current = getattr(namespace, self.dest, None)
+        items = [] if current is None or current is self.default else list(current)
+        for value in [values] if isinstance(values, str) else values:
+            parts = split_items(value, self.assignments)
+            if not parts:
+                empty = dict(getattr(namespace, "_empty_lists", None) or {})
+                empty[self.dest] = value
+                namespace._empty_lists = empty
+            items += parts
+        setattr(namespace, self.dest, items)
+
+
+def add_list(parser, *flags: str, assignments: bool = False, **kwargs):
+    """Add a list-valued option (see :class:`ListOption`); ``kwargs`` as for
+    ``add_argument`` (``nargs="+"`` to take several values after one flag)."""
+    return parser.add_argument(*flags, action=ListOption, assignments=assignments, **kwargs)
+
+
+def as_list(value) -> list[str]:
+    """A list option's value as a list: the items of a :class:`ListOption` as they are, a
+    plain comma-separated string split, ``[]`` for ``None``."""
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return split_items(value)
+    return [str(v) for v in value]
+
+
+# -- the quiet switch -------------------------------------------------------------------------
+_QUIET = False
+
+
+def set_quiet(on: bool) -> None:
+    """``--quiet``: no progress and no informational lines on stderr (warnings and errors
+    stay)."""
+    global _QUIET
+    _QUIET = bool(on)
+
+
+def is_quiet() -> bool:
+    return _QUIET
+
+
+def info(message: str) -> None:
+    """An informational line on stderr (``musclebench: wrote out/``), unless ``--quiet``."""
+    if not _QUIET:
+        print(message, file=sys.stderr, flush=True)
+
+
+class Progress:
+    """Progress of ``total`` tasks on stderr: a bar on a terminal, otherwise one line per
+    finished task (``[3/12] LABEL (4.8 s)``); nothing with ``--quiet``. Called as
+    ``progress(done, total, result)``; ``label(result)`` is the text shown (default: the
+    result's combination and status). ``total=None``: not known in advance, lines only."""
+
+    def __init__(self, total: Optional[int], label=None):
+        self.total = total or 0
+        self.label = label or (lambda res: f"{res.combination} {res.status}")
+        self.t0 = time.perf_counter()
+        self.tty = total is not None and sys.stderr.isatty()
+        if self.tty and not _QUIET:
+            self._draw(0, "")
+
+    def _draw(self, done: int, label: str) -> None:
+        width = 24
+        fill = int(width * done / max(self.total, 1))
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} "
+                         f"{time.perf_counter() - self.t0:6.1f} s  {label[:50]:<50}")
+        sys.stderr.flush()
+
+    def __call__(self, done: int, total: int, res) -> None:
+        if _QUIET:
+            return
+        from ..report.files import printable
+
+        label = printable(self.label(res))
+        if self.tty:
+            self._draw(done, label)
+            if done == total:
+                sys.stderr.write("\n")
+        else:
+            seconds = getattr(res, "seconds", None)
+            if seconds is None:
+                seconds = time.perf_counter() - self.t0
+            sys.stderr.write(f"[{done}/{total}] {label} ({seconds:.1f} s)\n")
+        sys.stderr.flush()
+
+
+class _WarningsOnly:
+    """A stderr that passes on only lines starting ``musclebench: warning`` or ``musclebench:
+    error`` (any other line is progress or information)."""
+
+    KEEP = ("musclebench: warning", "musclebench: error")
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.line = ""
+
+    def write(self, text: str) -> int:
+        self.line += text
+        *lines, self.line = re.split(r"[\r\n]", self.line)  # a bar redraws after "\r"
+        for line in lines:
+            if line.startswith(self.KEEP):
+                self.stream.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return False  # no bar is drawn
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
+class _Console:
+    """``sys`` for a command module that writes progress and information with
+    ``print(..., file=sys.stderr)`` itself: ``from ._common import console as sys`` makes its
+    ``sys.stderr`` honour ``--quiet`` (warnings and errors still shown); everything else is
+    the real :mod:`sys`."""
+
+    @property
+    def stderr(self):
+        return _WarningsOnly(sys.stderr) if _QUIET else sys.stderr
+
+    def __getattr__(self, name):
+        return getattr(sys, name)
+
+
+console = _Console()
+
+
+# -- parameter values -------------------------------------------------------------------------
 def parse_assignments(items: Optional[Iterable[str]], option: str = "--set") -> dict[str, float]:
     """``["activation.m=12", ...]`` → ``{"activation.m": 12.0}`` with clear errors."""
     out: dict[str, float] = {}

@@ -1,13 +1,13 @@
-"""The options of every command that fits combinations to a dataset (``compare``, ``profile``):
-what is fitted, the multi-start, the executors; one definition, so they mean the same
-everywhere."""
+"""The options of every command that fits combinations to a dataset (``compare``, ``profile``,
+``recover``): what is fitted and held, the multi-start, the executors; one definition, so they
+mean the same everywhere."""
 from __future__ import annotations
 
 import math
 from typing import Any, Optional
 
-from ..errors import MusclebenchError
-from ._common import parse_assignments
+from ..errors import MusclebenchError, ParameterError
+from ._common import add_list, as_list, parse_assignments
 
 DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: lmfit is slow)
 #: Default ``--fit-timeout`` [s]: far above any fit of the bundled plugins (seconds to minutes).
@@ -15,17 +15,16 @@ DEFAULT_FIT_TIMEOUT = 1800.0
 
 
 def add_role_options(p) -> None:
-    """``--activation/--eccentric/--series NAME``: restrict each role (repeat or comma-separate)."""
+    """``--activation/--eccentric/--series NAMES``: restrict each role (repeat or
+    comma-separate)."""
     for role in ("activation", "eccentric", "series"):
-        p.add_argument(f"--{role}", action="append", metavar="NAME",
-                       help=f"only these {role} sub-models (repeat or comma-separate)")
+        add_list(p, f"--{role}", metavar="NAMES",
+                 help=f"only these {role} sub-models (repeat or comma-separate)")
 
 
 def names(values: Optional[list[str]]) -> Optional[list[str]]:
-    """Repeated and comma-separated names as one list (``None`` if none were given)."""
-    if not values:
-        return None
-    return [x for v in values for x in v.split(",") if x]
+    """A list option's names (``None`` if none were given)."""
+    return as_list(values) or None
 
 
 def selected_combinations(args, registry) -> list:
@@ -37,18 +36,24 @@ def selected_combinations(args, registry) -> list:
 
     for problem in registry.problems:
         print(f"musclebench: warning: {problem}", file=sys.stderr)
-    return list(combinations(registry, names(args.activation), names(args.eccentric),
-                             names(args.series)))
+    combos = combinations(registry, names(args.activation), names(args.eccentric),
+                          names(args.series))
+    args._combos = combos  # for the values of a bare --fix NAME (fit_kwargs)
+    return combos
 
 
 def add_fit_options(p) -> None:
     """Add the fit, multi-start and executor options to parser ``p``."""
-    p.add_argument("--fit", nargs="+", metavar="NAME",
-                   help="fit exactly these parameters (qualified names) instead of the defaults")
-    p.add_argument("--fix", nargs="+", metavar="NAME=VALUE", help="hold parameters at values")
-    p.add_argument("--bounds", nargs="+", metavar="NAME=LOWER,UPPER",
-                   help="narrower fit ranges (e.g. physiological ones), over the dataset's "
-                        "[fit_bounds]")
+    add_list(p, "--fit", nargs="+", metavar="NAMES",
+             help="fit exactly these parameters (qualified names) instead of the defaults")
+    add_list(p, "--fix", nargs="+", metavar="NAMES", assignments=True,
+             help="hold these parameters at their preset (or the dataset's fixed) values; "
+                  "NAME=VALUE is the same as --set NAME=VALUE")
+    add_list(p, "--set", nargs="+", metavar="NAME=VALUE", assignments=True,
+             help="hold parameters at these values, e.g. --set eccentric.S_e=2")
+    add_list(p, "--bounds", nargs="+", metavar="NAME=LOWER,UPPER", assignments=True,
+             help="narrower fit ranges (e.g. physiological ones), over the dataset's "
+                  "[fit_bounds]")
     p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
                    help="fit switching times per trial (default), shared, or keep them nominal")
     p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
@@ -96,16 +101,67 @@ def parse_bounds(items: Optional[list[str]]) -> dict[str, tuple[float, float]]:
     return out
 
 
-def fit_kwargs(args) -> dict[str, Any]:
+def held_values(args, dataset=None, combos=None) -> dict[str, float]:
+    """``{name: value}`` of the parameters held by ``--set NAME=VALUE``, ``--fix NAME=VALUE``
+    and a bare ``--fix NAME`` (at its value in the combinations that have it: the dataset's
+    fixed value, else the dataset's preset). ``dataset`` and ``combos`` are needed for a bare
+    name only (by default the dataset at ``args.path`` and the selected combinations)."""
+    held: dict[str, float] = {}
+    for option, items in (("--set", as_list(getattr(args, "set", None))),
+                          ("--fix", [x for x in as_list(args.fix) if "=" in x])):
+        for name, value in parse_assignments(items, option).items():
+            if name in held and held[name] != value:
+                raise ParameterError(f"{option} {name}={value:g}: {name} is already held at "
+                                     f"{held[name]:g}")
+            held[name] = value
+    bare = [x for x in as_list(args.fix) if "=" not in x and x not in held]
+    if not bare:
+        return held
+    if dataset is None:
+        from ..data.dataset import load_dataset
+
+        dataset = load_dataset(args.path)
+    if combos is None:
+        combos = getattr(args, "_combos", None)
+    if combos is None:
+        from ..model.combination import combination
+
+        combos = [combination(*args.combination.split("/"))]
+    fixed = dict(getattr(dataset, "fixed_parameters", {}) or {})
+    values: dict[str, dict[float, str]] = {n: {} for n in bare}
+    for comb in combos:
+        specs = comb.specs()
+        wanted = [n for n in bare if n in specs]
+        if not wanted:
+            continue
+        flat = comb.parameters(dataset.preset, {k: v for k, v in fixed.items()
+                                                if k in specs}).flat()
+        for n in wanted:
+            values[n].setdefault(flat[n], comb.name)
+    unknown = [n for n, v in values.items() if not v]
+    if unknown:
+        raise ParameterError(f"--fix: no combination has parameter(s) {', '.join(unknown)}")
+    for n, found in values.items():
+        if len(found) > 1:
+            which = "; ".join(f"{v:g} in {c}" for v, c in found.items())
+            raise ParameterError(f"--fix {n}: the preset value differs between the "
+                                 f"combinations ({which}); give one with --set {n}=VALUE")
+        held[n] = next(iter(found))
+    return held
+
+
+def fit_kwargs(args, dataset=None, combos=None) -> dict[str, Any]:
     """The keyword arguments of :func:`musclebench.comparison.compare` that the options give
-    (the executor's ``jobs`` included)."""
+    (the executor's ``jobs`` included); ``dataset`` and ``combos`` as for
+    :func:`held_values`."""
     from ..executors import default_jobs
     from ..fit.problem import DEFAULT_WINDOW
 
     return dict(
         starts=args.starts, seed=args.seed, switching=args.switching,
         window=tuple(args.window) if args.window else DEFAULT_WINDOW, weighting=args.weighting,
-        fit=args.fit, fix=parse_assignments(args.fix, "--fix"), bounds=parse_bounds(args.bounds),
+        fit=as_list(args.fit) or None, fix=held_values(args, dataset, combos),
+        bounds=parse_bounds(as_list(args.bounds)),
         max_nfev=args.max_nfev, max_starts=args.max_starts, extend=args.extend,
         jobs=args.jobs if args.jobs is not None else default_jobs(),
         scheduler=args.scheduler, fit_timeout=args.fit_timeout or None,

@@ -102,8 +102,10 @@ def number_list(option: str, text: Optional[str], *, lo: float = 0.0, lo_open: b
                 ) -> Optional[list[float]]:
     if text is None:
         return None
+    if not isinstance(text, str):  # the items of a list option
+        text = ",".join(map(str, text))
     out = []
-    for part in str(text).split(","):
+    for part in text.split(","):
         part = part.strip()
         if not part:
             continue
@@ -204,8 +206,13 @@ def same_place(a: Optional[str], b: Optional[str]) -> bool:
 
 def names_given(args: Any, *options: str) -> None:
     """A name-list option that was given must name something (``--activation ,`` does not)."""
+    empty = getattr(args, "_empty_lists", None) or {}
     for opt in options:
-        value = getattr(args, opt.lstrip("-").replace("-", "_"), None)
+        dest = opt.lstrip("-").replace("-", "_")
+        if dest in empty:  # a value of a ListOption that names nothing
+            raise UsageError(f"{opt} {empty[dest]!r}: names nothing (expected a "
+                             "comma-separated list)")
+        value = getattr(args, dest, None)
         if value is None:
             continue
         items = value if isinstance(value, list) else [value]
@@ -230,7 +237,7 @@ def _model(args: Any) -> None:
         samples(t_end, dt, "--t-end", count=8)
     _protocol(args)
     names_given(args, "--activation", "--eccentric", "--series", "--l-mtc", "--parameters",
-                "--nuisance")
+                "--nuisance", "--set", "--lengths", "--durations", "--tails")
     try:
         lengths = parse_lengths(getattr(args, "l_mtc", None))
     except MusclebenchError as exc:
@@ -270,7 +277,7 @@ def _profile(args: Any) -> None:
 def _fit_options(args: Any, command: str, subdirs: tuple[str, ...],
                  files: tuple[str, ...]) -> None:
     """The options of ``cli._fit_options`` and the output directory of a fitting command."""
-    names_given(args, "--fit")
+    names_given(args, "--fit", "--fix", "--set", "--bounds")
     integer("--starts", args.starts, 1, MAX_STARTS,
             "every start is a full least-squares fit of every combination")
     integer("--max-nfev", args.max_nfev, 1, MAX_NFEV)
@@ -306,17 +313,17 @@ def _fit_options(args: Any, command: str, subdirs: tuple[str, ...],
                                  f"({command} writes a file there)")
     if same_place(args.output, args.path):
         raise UsageError(f"--output {args.output}: is the dataset directory itself")
-    if args.fit:
-        names = []
-        for v in args.fit:
-            names += [x for x in v.split(",") if x]
+    for option, names in (("--fit", args.fit or []),
+                          ("--fix", [x for x in args.fix or [] if "=" not in x])):
         bad = [n for n in names if n.count(".") < 1 or n.startswith(".") or n.endswith(".")]
         if bad:
-            raise UsageError(f"--fit: {', '.join(bad)}: expected qualified names like "
-                             "activation.m or switch.<trial>.t_on")
+            raise UsageError(f"{option}: {', '.join(bad)}: expected qualified names like "
+                             "activation.m" + (" or switch.<trial>.t_on" if option == "--fit"
+                                               else ""))
 
 
 def _simulate(args: Any) -> None:
+    names_given(args, "--set")
     # order and signs of --t-on/--t-off/--t-end and --dt > 0 are checked by Protocol (same
     # messages as the library); here: finiteness, the sample count and the output file
     for name in ("l_mtc", "t_on", "t_off", "t_end", "dt"):

@@ -9,7 +9,7 @@ Examples
 """
 from __future__ import annotations
 
-from ._common import emit, emit_rows
+from ._common import add_list, as_list, emit, emit_rows
 
 
 def register(subparsers) -> None:
@@ -23,18 +23,19 @@ def register(subparsers) -> None:
                     "switching times as nuisance; compare with the standard protocol.")
     add_model_options(p, lengths=False, dataset=False, fit=True, multi=False)
     p.add_argument("--parameter", default="eccentric.S_e", help="target (default eccentric.S_e)")
-    p.add_argument("--nuisance", default=None, metavar="NAMES",
-                   help="comma-separated nuisance parameters (default: the default fitted ones)")
+    add_list(p, "--nuisance", metavar="NAMES",
+             help="nuisance parameters (repeat or comma-separate; default: the default fitted "
+                  "ones)")
     p.add_argument("--noise", type=float, default=0.05, help="force noise sd [N] (default 0.05)")
     p.add_argument("--dt", type=float, default=1e-3, help="sampling interval [s] (default 1e-3)")
     p.add_argument("--trials", type=int, default=8, help="ICEs per experiment (default 8)")
     p.add_argument("--top", type=int, default=10, help="single-protocol designs to list")
-    p.add_argument("--lengths", default=None, metavar="METRES",
-                   help="candidate lengths, comma-separated (default 0.050..0.072 by 0.002)")
-    p.add_argument("--durations", default="0.05,0.1,0.2,0.4,1.0", metavar="SECONDS",
-                   help="candidate stimulation durations (default 0.05,0.1,0.2,0.4,1.0)")
-    p.add_argument("--tails", default="0.2,0.4", metavar="SECONDS",
-                   help="candidate t_end - t_off (default 0.2,0.4)")
+    add_list(p, "--lengths", metavar="METRES",
+             help="candidate lengths (repeat or comma-separate; default 0.050..0.072 by 0.002)")
+    add_list(p, "--durations", default=["0.05", "0.1", "0.2", "0.4", "1.0"], metavar="SECONDS",
+             help="candidate stimulation durations (default 0.05,0.1,0.2,0.4,1.0)")
+    add_list(p, "--tails", default=["0.2", "0.4"], metavar="SECONDS",
+             help="candidate t_end - t_off (default 0.2,0.4)")
     p.add_argument("--no-switching", action="store_true",
                    help="treat switching times as known (default: per-trial nuisance)")
     p.add_argument("--verify", type=int, default=0, metavar="N",
@@ -44,12 +45,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _floats(text, name):
+def _floats(items, name):
     from ..errors import ParameterError
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
+        return [float(x) for x in as_list(items)]
     except ValueError:
-        raise ParameterError(f"{name} {text!r}: expected comma-separated numbers") from None
+        raise ParameterError(f"{name} {','.join(as_list(items))!r}: expected comma-separated "
+                             "numbers") from None
 
 
 def run(args) -> int:
@@ -68,7 +70,7 @@ def run(args) -> int:
     _cli.check_lengths(comb, params, parse_lengths(args.lengths) or (), "--lengths")
     cands = candidate_grid(parse_lengths(args.lengths), _floats(args.durations, "--durations"),
                            _floats(args.tails, "--tails"))
-    nuis = [x.strip() for x in args.nuisance.split(",")] if args.nuisance else None
+    nuis = as_list(args.nuisance) or None
     res = design(comb, params, args.parameter, nuis, args.noise, args.dt, cands, args.trials,
                  switching=not args.no_switching)
     if args.verify:

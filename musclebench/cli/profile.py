@@ -11,10 +11,8 @@ Examples
 """
 from __future__ import annotations
 
-import sys
-
 from ..errors import MusclebenchError
-from ._common import emit, format_table
+from ._common import Progress, add_list, as_list, emit, format_table, info
 from ._fit_options import add_fit_options, fit_kwargs
 
 COLUMNS = ("parameter", "estimate", "lower_95", "upper_95", "kind", "lower_end", "upper_end",
@@ -31,9 +29,9 @@ def register(sub) -> None:
     p.add_argument("path", help="dataset directory (e.g. datasets/piglet)")
     p.add_argument("--combination", required=True, metavar="A/E/S",
                    help="activation/eccentric/series, e.g. hatze/haeufle2014/haeufle2014")
-    p.add_argument("--parameter", action="append", metavar="NAME",
-                   help="profile these free model parameters (repeat or comma-separate; "
-                        "default: all)")
+    add_list(p, "--parameter", metavar="NAMES",
+             help="profile these free model parameters (repeat or comma-separate; "
+                  "default: all)")
     p.add_argument("--points", type=int, default=10,
                    help="grid points per side at most (default 10)")
     p.add_argument("--level", type=float, default=0.95,
@@ -49,18 +47,8 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-class _Progress:
-    def __init__(self) -> None:
-        import time
-
-        self.t0 = time.perf_counter()
-
-    def __call__(self, done: int, total: int, prof) -> None:
-        import time
-
-        sys.stderr.write(f"[{done}/{total}] {prof.parameter}: {prof.kind if prof.status == 'ok' else 'failed'} "
-                         f"({time.perf_counter() - self.t0:.1f} s)\n")
-        sys.stderr.flush()
+def _label(prof) -> str:
+    return f"{prof.parameter}: {prof.kind if prof.status == 'ok' else 'failed'}"
 
 
 def run(args) -> int:
@@ -77,16 +65,16 @@ def run(args) -> int:
     dataset = load_dataset(args.path)
     registry = get_registry()
     comb = combination(*names, registry=registry)
-    params = [x for v in args.parameter or () for x in v.split(",") if x] or None
+    params = as_list(args.parameter) or None
     result = profile(dataset, comb, params, points=args.points, level=args.level,
-                     simultaneous=args.simultaneous, output=args.output,
-                     resume=args.resume, progress=_Progress(), **fit_kwargs(args))
+                     simultaneous=args.simultaneous, output=args.output, resume=args.resume,
+                     progress=Progress(None, _label), **fit_kwargs(args, dataset, [comb]))
     if args.output:
         from ..report.profile_report import write_profile_outputs
         from ._analysis import settings_of
 
         report = write_profile_outputs(result, args.output, settings_of(args))
-        print(f"musclebench: wrote {report.parent}/ (report: {report})", file=sys.stderr)
+        info(f"musclebench: wrote {report.parent}/ (report: {report})")
     rows = result.interval_rows()
     if args.format == "json":
         emit(dumps(result.to_dict()))

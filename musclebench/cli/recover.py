@@ -10,9 +10,7 @@ Examples
 """
 from __future__ import annotations
 
-import sys
-
-from ._common import emit, format_table
+from ._common import Progress, add_list, emit, format_table, info
 from ._fit_options import (add_fit_options, add_role_options, fit_kwargs, names,
                            selected_combinations)
 
@@ -25,9 +23,9 @@ def register(sub) -> None:
                     "combination to every replicate and count the winners (corrected AIC).")
     p.add_argument("path", help="dataset directory (e.g. datasets/piglet)")
     add_role_options(p)
-    p.add_argument("--generator", action="append", metavar="A/E/S",
-                   help="generating combinations (repeat or comma-separate; default: every "
-                        "fitted one)")
+    add_list(p, "--generator", metavar="A/E/S",
+             help="generating combinations (repeat or comma-separate; default: every "
+                  "fitted one)")
     p.add_argument("--replicates", type=int, default=2,
                    help="replicate datasets per generating combination (default 2)")
     p.add_argument("--refit-starts", type=int, default=1, metavar="K",
@@ -49,19 +47,18 @@ def run(args) -> int:
     from ..recovery import recover
     from ..registry import get_registry
     from ..report.files import dumps, printable
-    from .compare import Progress
 
     dataset = load_dataset(args.path)
     combos = selected_combinations(args, get_registry())
-    options = fit_kwargs(args)
+    options = fit_kwargs(args, dataset, combos)
     ranking = compare(dataset, combos=combos, output=args.output, resume=args.resume,
                       progress=Progress(len(combos)), isolate=True,
                       scheduler_timeout=args.scheduler_timeout, **options)
     gens = names(args.generator)
     n_gen = len(gens) if gens else sum(r.ok for r in ranking.results.values())
     n_fits = n_gen * args.replicates * sum(r.ok for r in ranking.results.values())
-    print(f"musclebench: recovery: {n_fits} fits ({n_gen} generating combinations x "
-          f"{args.replicates} replicates x every fitted combination)", file=sys.stderr)
+    info(f"musclebench: recovery: {n_fits} fits ({n_gen} generating combinations x "
+         f"{args.replicates} replicates x every fitted combination)")
     result = recover(dataset, ranking, combos, replicates=args.replicates, seed=args.seed,
                      generators=gens, starts=args.refit_starts, jobs=options["jobs"],
                      scheduler=options["scheduler"], progress=Progress(n_fits),
@@ -71,7 +68,7 @@ def run(args) -> int:
         from ._analysis import settings_of
 
         path = write_recovery_outputs(result, args.output, settings_of(args))
-        print(f"musclebench: wrote {path}", file=sys.stderr)
+        info(f"musclebench: wrote {path}")
     if args.format == "json":
         emit(dumps(result.to_dict()))
     elif args.format == "csv":

@@ -11,7 +11,7 @@ Examples
 """
 from __future__ import annotations
 
-from ._common import emit, emit_rows
+from ._common import add_list, emit, emit_rows
 
 COLUMNS = ("rank", "parameter", "value", "max_abs_S", "at_trial", "check_discrepancy", "scheme")
 
@@ -25,9 +25,10 @@ def register(subparsers) -> None:
                     "(default +-0.1 %, checked with +-0.05 %), output every 5 ms; summary: max "
                     "|S_p| where F_MTC > 5 % of its peak, per trial and over all trials.")
     add_model_options(p)
-    p.add_argument("--parameters", default="all", metavar="all|fitted|NAMES",
-                   help="parameters to analyse: all (default; Hatze eta is represented by c), "
-                        "fitted (the default fitted ones) or a comma-separated list")
+    add_list(p, "--parameters", metavar="all|fitted|NAMES",
+             help="parameters to analyse: all (default; Hatze eta is represented by c), "
+                  "fitted (the default fitted ones) or these names (repeat or "
+                  "comma-separate)")
     p.add_argument("--rel-step", type=float, default=1e-3, help="relative step (default 1e-3)")
     p.add_argument("--dt", type=float, default=5e-3, help="output interval [s] (default 0.005)")
     p.add_argument("--threshold", type=float, default=0.05,
@@ -47,10 +48,11 @@ def run(args) -> int:
     payloads, all_rows = [], []
     for comb in combs:
         params = _cli.parameters_for(comb, info)
-        if args.parameters in ("all", "fitted"):
-            names = default_parameters(comb, args.parameters)
+        chosen = args.parameters or ["all"]
+        if chosen in (["all"], ["fitted"]):
+            names = default_parameters(comb, chosen[0])
         else:
-            names = [x.strip() for x in args.parameters.split(",") if x.strip()]
+            names = chosen
         res = sensitivity(comb, params, info["lengths"], info["protocol"], parameters=names,
                           rel_step=args.rel_step, threshold=args.threshold,
                           trial_ids=info["trial_ids"], dt=args.dt)

@@ -11,7 +11,7 @@ from typing import Any
 
 from typing import TYPE_CHECKING
 
-from ._common import emit, parse_assignments
+from ._common import add_list, emit, parse_assignments
 
 if TYPE_CHECKING:  # heavy imports happen in run(), so ``musclebench --help`` stays fast
     import numpy as np
@@ -50,9 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="end of the simulation [s] (default 1.5)")
     p.add_argument("--dt", type=float, default=1e-3, metavar="S",
                    help="output sample interval [s] (default 0.001)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a parameter by qualified name, e.g. activation.m=12 "
-                        "(repeatable)")
+    add_list(p, "--set", nargs="+", metavar="NAME=VALUE", assignments=True,
+             help="override parameters by qualified name, e.g. --set activation.m=12 "
+                  "(repeat or comma-separate)")
     p.add_argument("--format", choices=("csv", "json"), default="csv",
                    help="output format (default csv)")
     p.add_argument("--output", "-o", metavar="FILE",

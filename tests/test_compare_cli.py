@@ -73,7 +73,7 @@ def test_output_directory(cli_run):
     (["datasets/piglet", "--activation", "nope"], ["no activation sub-model named 'nope'",
                                                    "hatze", "zajac"]),
     (["datasets/piglet", "--series", "haeufle2014,bogus"], ["'bogus'"]),
-    (["datasets/piglet", "--fix", "activation.m"], ["--fix", "NAME=VALUE"]),
+    (["datasets/piglet", "--fix", "=3"], ["--fix", "NAME=VALUE"]),
     (["datasets/piglet", "--fix", "activation.m=abc"], ["activation.m", "'abc'"]),
     (["datasets/piglet", *ONE, "--fix", "activation.mm=3"], ["--fix", "activation.mm"]),
     (["datasets/piglet", *ONE, "--fix", "activation.m=-1"], ["activation.m", "lower bound"]),

@@ -164,9 +164,9 @@ class DesignResult:
         rows.append({"design": f"greedy ({self.n_trials} ICEs)",
                      "protocols": _describe(self.greedy), "expected_se": self.greedy_se,
                      "se_ratio": self.greedy_se / self.standard_se})
-        for i, (c, se) in enumerate(self.ranked[:top], 1):
+        for i, (cand, se) in enumerate(self.ranked[:top], 1):
             rows.append({"design": f"#{i}: {self.n_trials} x one protocol",
-                         "protocols": c.label(), "expected_se": se,
+                         "protocols": cand.label(), "expected_se": se,
                          "se_ratio": se / self.standard_se})
         return rows
 
@@ -185,8 +185,10 @@ class DesignResult:
                          "expected_se": self.standard_se},
             "greedy": {"protocols": [c.as_dict() for c in self.greedy],
                        "expected_se": self.greedy_se, "se_after_each_step": self.greedy_path},
-            "top": [{"protocol": c.as_dict(), "expected_se": se} for c, se in self.ranked[:top]],
-            "failures": [{"protocol": c.as_dict(), "error": e} for c, e in self.failures],
+            "top": [{"protocol": cand.as_dict(), "expected_se": se}
+                    for cand, se in self.ranked[:top]],
+            "failures": [{"protocol": cand.as_dict(), "error": error}
+                         for cand, error in self.failures],
             "verification": self.verification,
         }
 
@@ -199,9 +201,9 @@ class DesignResult:
         fig = Figure(figsize=(6, 3.6), constrained_layout=True)
         ax = fig.subplots()
         groups: dict[tuple[float, float], list[tuple[float, float]]] = {}
-        for c, se in self.ranked:
-            groups.setdefault((round(c.t_off - c.t_on, 6), round(c.t_end - c.t_off, 6)),
-                              []).append((c.l_mtc, se))
+        for cand, se in self.ranked:
+            groups.setdefault((round(cand.t_off - cand.t_on, 6), round(cand.t_end - cand.t_off, 6)),
+                              []).append((cand.l_mtc, se))
         for (d, tail), pts in sorted(groups.items()):
             pts.sort()
             ax.plot([p[0] * 1e3 for p in pts], [p[1] for p in pts], "o-", ms=3,
@@ -217,9 +219,10 @@ class DesignResult:
 
 def _describe(cands: Sequence[Candidate]) -> str:
     counts: dict[Candidate, int] = {}
-    for c in cands:
-        counts[c] = counts.get(c, 0) + 1
-    return "; ".join(f"{n} x {c.label()}" if n > 1 else c.label() for c, n in counts.items())
+    for cand in cands:
+        counts[cand] = counts.get(cand, 0) + 1
+    return "; ".join(f"{n} x {cand.label()}" if n > 1 else cand.label()
+                     for cand, n in counts.items())
 
 
 def nuisance_default(comb: Combination, target: str) -> list[str]:
@@ -276,10 +279,10 @@ def design(comb: Combination, params: ModelParameters, target: str = "eccentric.
     std_se = expected_se(std_info, 0, value, sigma)
 
     infos, failures = [], []
-    for c in cands:
-        ci = candidate_info(comb, params, c, names, dt, switching)
+    for cand in cands:
+        ci = candidate_info(comb, params, cand, names, dt, switching)
         if ci.info is None:
-            failures.append((c, ci.error or "simulation failed"))
+            failures.append((cand, ci.error or "simulation failed"))
         else:
             infos.append(ci)
     if not infos:

@@ -245,3 +245,10 @@ def test_quiet_keeps_warnings_and_errors(capsys):
     assert _common.console.stderr is __import__("sys").stderr
     assert main(["--quiet", "compare", PIGLET, "--starts", "0"]) == 2
     assert "musclebench: error: --starts" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, value", [("--set", "activation.mm=3"), ("--fix", "activation.mm"),
+                                           ("--fix", "activation.mm=3")])
+def test_misspelt_held_name_names_its_option(option, value, capsys):
+    assert main(["compare", PIGLET, *HATZE, option, value]) == 2
+    assert f"{option}: no combination has parameter(s) activation.mm" in capsys.readouterr().err

@@ -107,6 +107,7 @@ def held_values(args, dataset=None, combos=None) -> dict[str, float]:
     fixed value, else the dataset's preset). ``dataset`` and ``combos`` are needed for a bare
     name only (by default the dataset at ``args.path`` and the selected combinations)."""
     held: dict[str, float] = {}
+    given: dict[str, str] = {}  # name -> the option that named it
     for option, items in (("--set", as_list(getattr(args, "set", None))),
                           ("--fix", [x for x in as_list(args.fix) if "=" in x])):
         for name, value in parse_assignments(items, option).items():
@@ -114,15 +115,23 @@ def held_values(args, dataset=None, combos=None) -> dict[str, float]:
                 raise ParameterError(f"{option} {name}={value:g}: {name} is already held at "
                                      f"{held[name]:g}")
             held[name] = value
+            given.setdefault(name, option)
     bare = [x for x in as_list(args.fix) if "=" not in x and x not in held]
+    if combos is None:
+        combos = getattr(args, "_combos", None)
+    if combos is not None:  # a misspelt name is refused naming the option that gave it
+        known = set().union(*(c.specs() for c in combos))
+        for option in ("--set", "--fix"):
+            unknown = [n for n, o in given.items() if o == option and n not in known]
+            if unknown:
+                raise ParameterError(f"{option}: no combination has parameter(s) "
+                                     f"{', '.join(unknown)}")
     if not bare:
         return held
     if dataset is None:
         from ..data.dataset import load_dataset
 
         dataset = load_dataset(args.path)
-    if combos is None:
-        combos = getattr(args, "_combos", None)
     if combos is None:
         from ..model.combination import combination
 

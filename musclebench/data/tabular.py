@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io
 import math
 import os
 import re
@@ -307,12 +306,12 @@ def read_table(path: PathLike, options: TableOptions = TableOptions()) -> Table:
         names, units = [f"column {j + 1}" for j in range(width)], [None] * width
     if not rows:
         raise DatasetError(f"{p.name}: no data rows after the header")
+    delim_name = {",": "comma", ";": "semicolon", "\t": "tab"}.get(delim or "", "whitespace")
     for r, ln in zip(rows, lines):
         if len(r) > len(names):
             raise DatasetError(f"{p.name} line {ln}: {len(r)} fields, the header has "
-                               f"{len(names)} (delimiter "
-                               f"{({',': 'comma', ';': 'semicolon', chr(9): 'tab'}).get(delim, 'whitespace')}"
-                               "; choose another with --delimiter)")
+                               f"{len(names)} (delimiter {delim_name}; choose another with "
+                               "--delimiter)")
     return Table(p.name, names, units, len(rows), lines=lines, _cells=rows,
                  decimal_comma=options.decimal_comma, header=options.header)
 
@@ -328,7 +327,7 @@ def _read_mat(p: Path) -> Table:
     except NotImplementedError:
         raise DatasetError(f"{p.name}: MATLAB v7.3 (HDF5) files cannot be read by "
                            "scipy.io.loadmat; save with save(..., '-v7')") from None
-    except (ValueError, TypeError, OSError) as exc:
+    except Exception as exc:  # MatReadError, ValueError, struct.error, ...: unreadable
         raise DatasetError(f"{p.name}: not a readable MATLAB file ({exc})") from None
     variables = {k: v for k, v in data.items() if not k.startswith("__")}
     arrays: dict[str, np.ndarray] = {}
@@ -1072,6 +1071,7 @@ def _with_origin(problem: str, origin: Mapping[str, str]) -> str:
     """A loader problem in the terms of the sources: no reference to lines of the written
     ``trials.csv``, the source of the trials it names appended, a hint for unit mistakes."""
     problem = _LOADER_PREFIX.sub("", problem).replace(f"{TOML_NAME} field", "metadata field")
+    problem = re.sub(r" \(lines \d+-\d+\)", "", problem)  # lines of the written trials.csv
     for phrase, hint in _HINTS.items():
         if phrase in problem:
             problem += f"; {hint}"

@@ -167,5 +167,5 @@ def write_outputs(outdir: Optional[str], stem: str, payload: dict, rows: Sequenc
     return written
 
 
-def settings_of(args, skip: Iterable[str] = ("func",)) -> dict:
+def settings_of(args, skip: Iterable[str] = ("func", "quiet")) -> dict:
     return {k: v for k, v in vars(args).items() if k not in skip and not k.startswith("_")}

@@ -190,6 +190,8 @@ class Ranking:
     cv: Any = None
     #: residual block bootstrap of the verdict (:class:`musclebench.bootstrap.BootstrapResult`)
     bootstrap: Any = None
+    #: parameter-subset selection (:class:`musclebench.subsets.SubsetsResult`), if run
+    subsets: Any = None
 
     def __post_init__(self) -> None:
         if not self.rows:
@@ -221,6 +223,7 @@ class Ranking:
             "ranking": self.rows,
             **({"cross_validation": self.cv.to_dict()} if self.cv is not None else {}),
             **({"bootstrap": self.bootstrap.to_dict()} if self.bootstrap is not None else {}),
+            **({"subsets": self.subsets.to_dict()} if self.subsets is not None else {}),
             "fits": {n: r.to_dict() for n, r in self.results.items()},
         }
 

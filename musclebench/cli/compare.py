@@ -24,6 +24,10 @@ def register(sub) -> None:
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="also bootstrap the verdict: refit the leading combinations to N "
                         "block-resampled replicates (docs/fitting.md)")
+    p.add_argument("--subsets", choices=("backward", "forward"),
+                   help="also select, per combination, which dynamic parameters are worth "
+                        "fitting: greedy backward or forward selection by AIC_eff, the others "
+                        "held at preset values (docs/analyses.md)")
     p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
@@ -99,6 +103,15 @@ def run(args) -> int:
                                       seed=args.seed, jobs=jobs, scheduler=args.scheduler,
                                       progress=Progress(n_fits),
                                       fit_timeout=args.fit_timeout or None, isolate=True)
+    if args.subsets:
+        from ..subsets import select_subsets
+
+        print(f"musclebench: {args.subsets} subset selection of {len(combos)} combinations",
+              file=sys.stderr)
+        ranking.subsets = select_subsets(dataset, ranking, combos, args.subsets, jobs=jobs,
+                                         scheduler=args.scheduler, output=args.output,
+                                         resume=args.resume, progress=Progress(len(combos)),
+                                         fit_timeout=args.fit_timeout or None, isolate=True)
     if args.output:
         from ..report.compare_report import write_compare_outputs
 
@@ -124,6 +137,16 @@ def run(args) -> int:
             b = ranking.bootstrap
             emit(f"bootstrap ({b.n} replicates of {b.generating}; winners by corrected AIC): "
                  + "; ".join(f"{c} {v:.2f}" for c, v in b.frequencies().items()) + "\n")
+        if ranking.subsets is not None:
+            from ..subsets import SUBSET_COLUMNS
+
+            emit(f"parameter subsets ({ranking.subsets.direction} selection by AIC_eff):\n")
+            for sentence in ranking.subsets.sentences():
+                emit(f"subsets: {printable(sentence)}\n")
+            emit(format_table(ranking.subsets.rows(),
+                              [c for c in SUBSET_COLUMNS if c not in ("free", "sse", "aic_eff",
+                                                                      "message")],
+                              floatfmt=".4g"))
         bounds = [r for r in ranking.rows if r.get("at_bound")]
         for row in bounds:
             emit(f"at a bound: {row['combination']}: {row['at_bound']}\n")

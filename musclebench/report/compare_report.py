@@ -42,6 +42,10 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
     ranking.to_json(out / "ranking.json")
     if ranking.cv is not None:
         atomic_write(out / "cv.csv", format_csv(ranking.cv.rows(), CV_COLUMNS))
+    if ranking.subsets is not None:
+        from ..subsets import SUBSET_COLUMNS
+
+        atomic_write(out / "subsets.csv", format_csv(ranking.subsets.rows(), SUBSET_COLUMNS))
     atomic_write(out / "parameters.csv", format_csv(
         ranking.parameter_rows(), ["combination", "parameter", "value", "stderr", "fitted"]))
     figs = out / "figures"
@@ -167,6 +171,8 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
             freq = b.frequencies(None if role == "combination" else role)
             lines.append(f"| {role} | " + ", ".join(f"{k} {v:.2f}" for k, v in freq.items())
                          + " |")
+    if ranking.subsets is not None:
+        lines += _subsets_section(ranking.subsets)
     failed = [r for r in ranking.rows if r["status"] != "ok"]
     if failed:
         lines += ["", "## Failed combinations", ""]
@@ -199,3 +205,37 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
                 f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _subsets_section(result) -> list[str]:
+    """The report's section on parameter-subset selection: the table and each path."""
+    lines = ["", f"## Parameter subsets ({result.direction} selection)", "",
+             f"Per combination, greedy {result.direction} selection of the fitted model "
+             "parameters by AIC_eff (N_eff = "
+             f"{result.n_eff:.1f}, the ranking's); a held parameter stays at its preset or "
+             "dataset value. Candidates are tried in the order their sensitivities predict "
+             "and each is fitted from the current optimum; ΔAIC_eff (full) compares the "
+             "selected subset with the same combination's full fit (docs/analyses.md).", ""]
+    lines += [f"- {s}" for s in result.sentences()]
+    lines += ["", "| rank | combination | k | held at preset | path | ΔAIC_eff | weight_eff | "
+              "ΔAIC_eff (full) | fits |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in result.rows():
+        lines.append(f"| {_f(r['rank'])} | {r['combination']} | {_f(r['k'])} | "
+                     f"{r['held'] or '–'} | {r['path'] or '–'} | "
+                     f"{_f(r['delta_aic_eff'], '.1f')} | {_f(r['weight_eff'], '.3g')} | "
+                     f"{_f(r['delta_full'], '+.2f')} | {r['fits']} |"
+                     + (f" {r['message']}" if r["status"] != "ok" else ""))
+    lines += ["", "Paths (each step: the candidates tried, predicted → fitted ΔAIC_eff; "
+              "✓ taken):", ""]
+    for name, sel in result.selections.items():
+        if sel.status != "ok":
+            lines.append(f"- **{name}**: {sel.message}")
+            continue
+        steps = []
+        for st in sel.steps:
+            tried = [f"{c.parameter} {_f(c.predicted, '+.1f')} → {_f(c.delta, '+.1f')}"
+                     + (" ✓" if c.parameter == st.chosen else "")
+                     for c in st.candidates if c.status != "skipped"]
+            steps.append("; ".join(tried))
+        lines.append(f"- **{name}**: " + " | ".join(steps))
+    return lines

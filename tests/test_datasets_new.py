@@ -361,18 +361,19 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
             (["--lengths", "61.5,64,x"], "--lengths 'x': not a number"),
             (["--lengths", "1", "2", "3", "--time-column", "tijd"], "w.csv: no column 'tijd' "
                                                                      "for --time-column"),
-            (["--lengths", "1", "2", "3", "--fix", "ce.F_max"], "--fix 'ce.F_max': expected "
+            (["--lengths", "1", "2", "3", "--set", "ce.F_max"], "--set 'ce.F_max': expected "
                                                                 "NAME=VALUE")):
         assert main(base + extra) == 2
         err = capsys.readouterr().err
         assert err.startswith("musclebench: error: ") and pattern in err, err
         assert err.count("\n") == 1
     assert not (tmp_path / "ds").exists()
-    assert main(base + ["--lengths", "61.5", "64", "66.4", "--length-unit", "mm", "--fix",
-                        "ce.F_max=30"]) == 0
+    assert main(base + ["--lengths", "61.5", "64", "--lengths", "66.4", "--length-unit", "mm",
+                        "--set", "ce.F_max=30,series.l_SEE0=0.045"]) == 0
     out = capsys.readouterr().out
     assert "wrote 3 trials, 903 points" in out and "L0: w.csv, column 'L0 (mN)'" in out
-    assert load_dataset(tmp_path / "ds").fixed_parameters == {"ce.F_max": 30.0}
+    assert load_dataset(tmp_path / "ds").fixed_parameters == {"ce.F_max": 30.0,
+                                                               "series.l_SEE0": 0.045}
 
 
 # -- end to end, command line only ------------------------------------------------------------

@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import add_format, emit, emit_rows
+from ._common import add_format, add_list, emit, emit_rows
 
 
 def register(subparsers) -> None:
@@ -102,11 +102,11 @@ def _register_new(sub) -> None:
     g.add_argument("--length-column", metavar="COL",
                    help="MTC length column, constant within a trial (long layout; .mat: a "
                         "scalar or one value per force column)")
-    g.add_argument("--lengths", nargs="+", metavar="L",
-                   help="MTC length of each trial in --length-unit, in file and column order "
-                        "(spaces or commas)")
-    g.add_argument("--trial-ids", nargs="+", metavar="ID",
-                   help="trial ids in the same order (default: column names or file names)")
+    add_list(g, "--lengths", nargs="+", metavar="L",
+             help="MTC length of each trial in --length-unit, in file and column order "
+                  "(spaces or commas)")
+    add_list(g, "--trial-ids", nargs="+", metavar="ID",
+             help="trial ids in the same order (default: column names or file names)")
     u = n.add_argument_group("units (converted to s, N, m)")
     u.add_argument("--time-unit", choices=("s", "ms"), help="default: header, else s")
     u.add_argument("--force-unit", choices=("N", "mN", "kN"), help="default: header, else N")
@@ -130,8 +130,9 @@ def _register_new(sub) -> None:
         m.add_argument(f"--{name.replace('_', '-')}", type=float, metavar="S",
                        help={"t_on": "stimulation on [s]", "t_off": "stimulation off [s]",
                              "t_end": "end of the trials [s] (default: last sample)"}[name])
-    m.add_argument("--fix", "--set", dest="fix", nargs="+", metavar="NAME=VALUE",
-                   help="parameters held fixed when fitting, e.g. ce.F_max=30")
+    add_list(m, "--set", "--fix", dest="set", nargs="+", metavar="NAME=VALUE",
+             assignments=True, help="parameters held at these values when fitting "
+             "([fixed_parameters]), e.g. --set ce.F_max=30,series.l_SEE0=0.045")
     m.add_argument("--synthetic", action="store_true", default=None,
                    help="the data are simulated, not measured")
     n.set_defaults(func=_new)
@@ -177,7 +178,7 @@ def _new(args: argparse.Namespace) -> int:
                                           "provenance", "species", "muscle", "preset",
                                           "synthetic")}
     over["protocol"] = {k: getattr(args, k) for k in ("t_on", "t_off", "t_end")}
-    over["fixed_parameters"] = parse_assignments(args.fix, "--fix") or None
+    over["fixed_parameters"] = parse_assignments(args.set, "--set") or None
     meta = merge_metadata(base, over)
     if not meta.get("protocol"):
         meta.pop("protocol", None)

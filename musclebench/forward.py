@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import MusclebenchError
+from .errors import FitError, MusclebenchError
 from .kernel import status as st
 from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
@@ -274,6 +274,13 @@ def switching_parameters(trials: Sequence[TrialSetup], mode: str,
 
     if mode == "shared":
         nominal = trials[0].protocol
+        differ = [t.label for t in trials
+                  if (t.protocol.t_on, t.protocol.t_off) != (nominal.t_on, nominal.t_off)]
+        if differ:
+            raise FitError(f"--switching shared: one t_on and t_off for all trials, but trial "
+                           f"{differ[0]!r} has a stimulation protocol of its own "
+                           f"({len(differ)} of {len(trials)} differ from trial "
+                           f"{trials[0].label!r}); use --switching per-trial or fixed")
         return [win(nominal.t_on, "t_on", None, "switch.t_on"),
                 win(nominal.t_off, "t_off", None, "switch.t_off")]
     out = []

@@ -140,6 +140,14 @@ class Dataset:
         p = self.metadata.protocol
         return Protocol(t_on=p.t_on, t_off=p.t_off, t_end=p.t_end)
 
+    def trial_protocol(self, trial_id: str):
+        """The nominal protocol of one trial (:class:`musclebench.simulate.Protocol`): its
+        ``[trial_protocols]`` entry over the dataset's ``[protocol]``."""
+        from ..simulate import Protocol
+
+        p = self.metadata.trial_protocol(trial_id)
+        return Protocol(t_on=p.t_on, t_off=p.t_off, t_end=p.t_end)
+
     @property
     def fixed_parameters(self) -> dict[str, float]:
         """Qualified parameter name → value held fixed when fitting (a copy)."""
@@ -364,11 +372,16 @@ def _cross_problems(meta: DatasetMetadata, parsed: Sequence[ParsedTrial],
     """Consistency of metadata and trials."""
     problems = []
     ids = set(all_ids)
-    t_end = meta.protocol.t_end
     for p in parsed:
+        t_end = meta.trial_protocol(p.id).t_end
+        field = f"trial_protocols.{p.id}" if p.id in meta.trial_protocols else "protocol"
         if p.time.size and p.time[-1] > t_end + 1e-12:
             problems.append(f"{CSV_NAME}: trial {p.id!r} ends at {float(p.time[-1])!r} s, after "
-                            f"{TOML_NAME} field 'protocol.t_end' = {t_end!r} s")
+                            f"{TOML_NAME} field '{field}.t_end' = {t_end!r} s")
+    for tid in meta.trial_protocols:
+        if ids and tid not in ids:
+            problems.append(f"{TOML_NAME} field 'trial_protocols.{tid}': no trial {tid!r} in "
+                            f"{CSV_NAME}")
     for tid in meta.notes:
         if ids and tid not in ids:
             problems.append(f"{TOML_NAME} field 'notes.{tid}': no trial {tid!r} in {CSV_NAME}")

@@ -130,11 +130,12 @@ def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
     """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``."""
     errors: list[str] = []
     warns: list[str] = []
-    p = meta.protocol
-    if p.t_off - p.t_on > MAX_STIMULATION:
-        errors.append(f"dataset.toml field 'protocol': stimulation from {p.t_on:g} to "
-                      f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
-                      "protocol and times must be in seconds (are they in ms?)")
+    for field, p in [("protocol", meta.protocol)] + [
+            (f"trial_protocols.{tid}", meta.trial_protocol(tid)) for tid in meta.trial_protocols]:
+        if p.t_off - p.t_on > MAX_STIMULATION:
+            errors.append(f"dataset.toml field '{field}': stimulation from {p.t_on:g} to "
+                          f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
+                          "protocol and times must be in seconds (are they in ms?)")
     model = _model(meta)
     fmax = model[1].ce.F_max if model else meta.fixed_parameters.get("ce.F_max")
     fixed = "ce.F_max" in meta.fixed_parameters
@@ -146,9 +147,10 @@ def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
         tid = tr.id
         t = np.asarray(tr.time, float)
         f = np.asarray(tr.force, float)
-        if t.size and t[-1] < p.t_on:
+        t_on = meta.trial_protocol(tid).t_on
+        if t.size and t[-1] < t_on:
             errors.append(f"trials.csv: trial {tid!r} ends at {t[-1]:g} s, before the "
-                          f"stimulation starts (protocol.t_on = {p.t_on:g} s): times and "
+                          f"stimulation starts (t_on = {t_on:g} s): times and "
                           "protocol must both be in seconds")
         dead = bool(f.size) and float(np.max(f)) == float(np.min(f))
         if dead:

@@ -37,7 +37,6 @@ def plot_dataset(dataset: Dataset, overlay: bool = False, trials: Optional[Seque
     from matplotlib.figure import Figure
 
     chosen = [dataset.trial(i) for i in trials] if trials else list(dataset.trials)
-    p = dataset.protocol
     kind = "synthetic" if dataset.synthetic else "measured"
     if overlay:
         fig = Figure(figsize=(7, 4.5), layout="constrained")
@@ -59,7 +58,8 @@ def plot_dataset(dataset: Dataset, overlay: bool = False, trials: Optional[Seque
         style = dict(lw=1.0) if tr.n_points > 200 else dict(lw=0.8, marker=".", ms=4)
         ax.plot(tr.time, tr.force, color=colour,
                 label=f"{tr.id}  {tr.l_mtc * 1000:.4g} mm", **style)
-        if show_protocol and (not overlay or k == 0):
+        p = dataset.trial_protocol(tr.id)
+        if show_protocol and (not overlay or k == 0 or tr.id in dataset.metadata.trial_protocols):
             ax.axvspan(p.t_on, p.t_off, color="0.9", zorder=0)
         if not overlay:
             ax.set_title(f"{tr.id}: l_MTC = {tr.l_mtc * 1000:.4g} mm", fontsize=9)

@@ -63,6 +63,14 @@ class ProtocolSpec(_Strict):
     t_end: float = Field(allow_inf_nan=False)
 
 
+class TrialProtocol(_Strict):
+    """One trial's own protocol [s]: any of t_on, t_off, t_end in place of the dataset's."""
+
+    t_on: Optional[float] = Field(default=None, allow_inf_nan=False)
+    t_off: Optional[float] = Field(default=None, allow_inf_nan=False)
+    t_end: Optional[float] = Field(default=None, allow_inf_nan=False)
+
+
 class Switching(_Strict):
     """Switching times of one trial [s]."""
 
@@ -105,6 +113,10 @@ class DatasetMetadata(_Strict):
     muscle: str
     units: Units
     protocol: ProtocolSpec
+    trial_protocols: dict[str, TrialProtocol] = Field(
+        default_factory=dict,
+        description="trials whose protocol differs from [protocol] (trial id → any of t_on, "
+                    "t_off, t_end)")
     preset: Optional[str] = None
     fixed_parameters: dict[str, float] = Field(default_factory=dict)
     fit_bounds: dict[str, list[float]] = Field(
@@ -132,18 +144,29 @@ class DatasetMetadata(_Strict):
                                  "lower < upper")
         return v
 
+    def trial_protocol(self, trial_id: str) -> ProtocolSpec:
+        """The protocol of trial ``trial_id``: its ``[trial_protocols]`` entry over
+        ``[protocol]``."""
+        own = self.trial_protocols.get(trial_id)
+        if own is None:
+            return self.protocol
+        return ProtocolSpec(**{k: getattr(own, k) if getattr(own, k) is not None
+                               else getattr(self.protocol, k) for k in ("t_on", "t_off", "t_end")})
+
     def to_toml_dict(self) -> dict[str, Any]:
         """A plain mapping in file order, for :func:`musclebench.data.tomlwriter.dumps`."""
         d = self.model_dump(exclude_none=True)
         if not d.get("notes"):
             d.pop("notes", None)
+        if not d.get("trial_protocols"):
+            d.pop("trial_protocols", None)
         if not d.get("fit_bounds"):
             d.pop("fit_bounds", None)
         else:
             d["fit_bounds"] = {k: list(v) for k, v in d["fit_bounds"].items()}
         order = ["format", "name", "description", "synthetic", "citation", "licence", "provenance",
-                 "species", "muscle", "preset", "units", "protocol", "fixed_parameters",
-                 "fit_bounds", "notes", "truth"]
+                 "species", "muscle", "preset", "units", "protocol", "trial_protocols",
+                 "fixed_parameters", "fit_bounds", "notes", "truth"]
         return {k: d[k] for k in order if k in d}
 
 
@@ -206,6 +229,17 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
             Protocol(float(p["t_on"]), float(p["t_off"]), t_end)
         except MusclebenchError as exc:
             problems.append(f"{where} field 'protocol': {exc}")
+        own = raw.get("trial_protocols")
+        if isinstance(own, Mapping):
+            for tid, q in own.items():
+                if not isinstance(q, Mapping):
+                    continue
+                merged = {k: q.get(k, p[k]) for k in ("t_on", "t_off", "t_end")}
+                if all(_num(v) for v in merged.values()):
+                    try:
+                        Protocol(*(float(merged[k]) for k in ("t_on", "t_off", "t_end")))
+                    except MusclebenchError as exc:
+                        problems.append(f"{where} field 'trial_protocols.{tid}': {exc}")
     known = known_parameters()
     truth = raw.get("truth") if isinstance(raw.get("truth"), Mapping) else {}
     for field, values in (("fixed_parameters", raw.get("fixed_parameters")),

@@ -38,6 +38,7 @@ def summary(dataset: Dataset) -> dict[str, Any]:
         "trials": len(dataset.trials),
         "points": dataset.n_points,
         "protocol": {"t_on": p.t_on, "t_off": p.t_off, "t_end": p.t_end},
+        "trial_protocols": len(dataset.metadata.trial_protocols),
         "preset": dataset.preset,
         "fixed_parameters": len(dataset.fixed_parameters),
         "truth": dataset.truth.combination if dataset.truth else None,
@@ -52,5 +53,8 @@ def summary_line(dataset: Dataset) -> str:
     kind = "synthetic" if dataset.synthetic else "measured"
     return (f"OK {dataset.name} ({kind}): {len(ls)} trials, {dataset.n_points} points, "
             f"l_MTC {min(ls):.5g}..{max(ls):.5g} mm, protocol on {p.t_on:g} s / off "
-            f"{p.t_off:g} s / end {p.t_end:g} s, preset {dataset.preset or '-'}, "
+            f"{p.t_off:g} s / end {p.t_end:g} s"
+            + (f" ({len(dataset.metadata.trial_protocols)} trials with their own)"
+               if dataset.metadata.trial_protocols else "")
+            + f", preset {dataset.preset or '-'}, "
             f"{len(dataset.fixed_parameters)} fixed parameters, sha256 {dataset.sha256()[:12]}")

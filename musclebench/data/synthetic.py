@@ -44,6 +44,7 @@ def synthetic_dataset(
     off_delay: tuple[float, float] = (0.002, 0.010),
     seed: int = PIGLET_SEED,
     rtol: float = GENERATION_RTOL,
+    trial_protocols: Optional[Mapping[str, Mapping[str, float]]] = None,
 ) -> Dataset:
     """Simulate ICEs with known parameters and per-trial switching delays, add noise.
 
@@ -71,6 +72,10 @@ def synthetic_dataset(
         Seed of ``numpy.random.default_rng``.
     rtol
         Relative tolerance of :func:`musclebench.simulate.simulate_ice`.
+    trial_protocols
+        Trial id → any of ``t_on``, ``t_off``, ``t_end`` [s] for trials whose nominal
+        protocol differs from ``protocol`` (recorded as the dataset's ``[trial_protocols]``;
+        the delays apply to them as to the others, each trial is sampled up to its own t_end).
 
     Returns
     -------
@@ -82,20 +87,24 @@ def synthetic_dataset(
 
     comb = _combination(*combination.split("/"))
     params = comb.parameters(preset, values)
-    nominal = Protocol(**protocol)
     rng = np.random.default_rng(seed)
     ids = list(lengths)
     d_on = np.round(rng.uniform(*on_delay, size=len(ids)), 4)
     d_off = np.round(rng.uniform(*off_delay, size=len(ids)), 4)
-    n = int(round(nominal.t_end / dt)) + 1
-    times = np.round(np.arange(n) * dt, 9)
-    times = times[times <= nominal.t_end]
+    own = {tid: {k: float(v) for k, v in q.items()} for tid, q in (trial_protocols or {}).items()}
+    unknown = [tid for tid in own if tid not in lengths]
+    if unknown:
+        raise ValueError(f"trial_protocols: no trial {unknown[0]!r} in lengths")
     trials, switching = [], {}
     for k, tid in enumerate(ids):
-        t_on = round(nominal.t_on + float(d_on[k]), 6)
-        t_off = round(nominal.t_off + float(d_off[k]), 6)
+        prot = Protocol(**{**protocol, **own.get(tid, {})})
+        n = int(round(prot.t_end / dt)) + 1
+        times = np.round(np.arange(n) * dt, 9)
+        times = times[times <= prot.t_end]
+        t_on = round(prot.t_on + float(d_on[k]), 6)
+        t_off = round(prot.t_off + float(d_off[k]), 6)
         res = simulate_ice(comb, params, float(lengths[tid]),
-                           Protocol(t_on=t_on, t_off=t_off, t_end=nominal.t_end), times=times,
+                           Protocol(t_on=t_on, t_off=t_off, t_end=prot.t_end), times=times,
                            rtol=rtol)
         force = np.round(res.F_MTC + rng.normal(0.0, noise_sd, size=times.size), 9)
         trials.append(Trial(tid, float(lengths[tid]), times, force))
@@ -105,6 +114,7 @@ def synthetic_dataset(
         synthetic=True,
         units={"time": "s", "force": "N", "length": "m"},
         protocol={k: float(v) for k, v in protocol.items()},
+        **({"trial_protocols": own} if own else {}),
         truth={
             "combination": combination,
             "noise_sd": float(noise_sd),

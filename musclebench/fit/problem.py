@@ -127,10 +127,11 @@ class FitProblem:
                 )
             names = [n for n in fit if n not in (fix or {})]
         times = [np.ascontiguousarray(t.time, dtype=float) for t in trials]
-        nominal = dataset.protocol
-        setups = [TrialSetup(t.id, t.l_mtc, ts,
-                             Protocol(nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1]))))
-                  for t, ts in zip(trials, times)]
+        setups = []
+        for t, ts in zip(trials, times):
+            nominal = dataset.trial_protocol(t.id)  # the dataset's protocol or the trial's own
+            setups.append(TrialSetup(t.id, t.l_mtc, ts, Protocol(
+                nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1])))))
         ranges = dict(getattr(dataset, "fit_bounds", {}) or {})
         ranges.update(bounds or {})
         self._build(combination, base, names, setups, [t.force for t in trials], switching,

@@ -54,7 +54,6 @@ def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
         fit_values = dict(getattr(holder, "values"))
     detector = settings or DetectorSettings()
     calibration = calibration_settings or CALIBRATION_SETTINGS
-    prot = dataset.protocol
     ref_name = None
     if calibrate:
         if reference is None:
@@ -63,8 +62,10 @@ def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
                                         fit_values, getattr(dataset, "fixed_parameters", None))
             reference = (comb, params)
         ref_name = reference[0].name
+    trial_protocol = getattr(dataset, "trial_protocol", lambda _id: dataset.protocol)
     out = []
     for k, tr in enumerate(dataset.trials):
+        prot = trial_protocol(tr.id)  # the trial's own nominal protocol, if it has one
         t, f = np.asarray(tr.time, float), np.asarray(tr.force, float)
         sigma = noise_level(t, f)
         points = detect_switches(t, f, prot.t_on, prot.t_off, sigma, detector, seed + 2 * k)
@@ -83,5 +84,6 @@ def emd(dataset: Any, fit_values: Optional[Mapping[str, float]] = None,
             (prot.t_on, prot.t_off), calibration_delay=delay,
             fitted_switching=switching_from_values(fit_values or {}, str(tr.id)),
             calibration_change_points=calibration_points, time=t, force=f))
-    return EMDResult(getattr(dataset, "name", "dataset"), prot, out, ref_name, model_source,
+    return EMDResult(getattr(dataset, "name", "dataset"), dataset.protocol, out, ref_name,
+                     model_source,
                      detector, calibration if calibrate else None)

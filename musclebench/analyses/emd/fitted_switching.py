@@ -53,11 +53,14 @@ def fit_switching(dataset: Any, comb=None, params=None, names: Optional[Sequence
                                     fixed)
     names = list(names) if names is not None else [
         n for n in default_parameters(comb, "fitted") if n not in set(fixed or {})]
-    prot = dataset.protocol
+    trial_protocol = getattr(dataset, "trial_protocol", lambda _id: dataset.protocol)
     trials = list(dataset.trials)
-    setups = [TrialSetup(str(t.id), float(t.l_mtc), np.asarray(t.time, float),
-                         Protocol(prot.t_on, prot.t_off, max(prot.t_end, float(np.max(t.time)))))
-              for t in trials]
+    setups = []
+    for t in trials:
+        prot = trial_protocol(t.id)
+        setups.append(TrialSetup(str(t.id), float(t.l_mtc), np.asarray(t.time, float),
+                                 Protocol(prot.t_on, prot.t_off,
+                                          max(prot.t_end, float(np.max(t.time))))))
     res = refit_trials(comb, params, setups, [np.asarray(t.force, float) for t in trials], names,
                        max_nfev=max_nfev, what=f"refit of {comb.name}")
     out = {n: res.values[n] for n in names}

@@ -4,7 +4,6 @@ what is free or held, every list option as repeated flags or comma lists (one pa
 from __future__ import annotations
 
 import csv
-import io
 
 import pytest
 
@@ -212,12 +211,8 @@ def test_quiet_silences_progress_of_profile(where, tiny_dataset, tmp_path, capsy
     assert not _common.is_quiet()  # reset after the command
 
 
-def test_quiet_compare_through_the_console(tiny_dataset, monkeypatch, capsys):
-    """``from ._common import console as sys`` in cli/compare.py (its stderr honours --quiet,
-    warnings pass)."""
-    from musclebench.cli import compare as compare_cli
-
-    monkeypatch.setattr(compare_cli, "sys", _common.console)
+def test_quiet_compare(tiny_dataset, capsys):
+    """compare's progress and information go through the one --quiet switch."""
     argv = ["compare", str(tiny_dataset), *ZAJAC, *TINY, "--format", "csv"]
     assert main(argv) == 0
     assert "[1/1] zajac/haeufle2014/haeufle2014 ok" in capsys.readouterr().err
@@ -230,19 +225,9 @@ def test_quiet_keeps_warnings_and_errors(capsys):
     _common.set_quiet(True)
     try:
         _common.info("musclebench: wrote somewhere")
-        stream = io.StringIO()
-        quiet = _common._WarningsOnly(stream)
-        print("[1/2] a/b/c ok (1.0 s)", file=quiet)
-        print("musclebench: warning: at most half of the starts", file=quiet)
-        quiet.write("\r[####....] 1/2\r")
-        print("musclebench: error: bad", file=quiet)
-        assert stream.getvalue() == ("musclebench: warning: at most half of the starts\n"
-                                     "musclebench: error: bad\n")
-        assert _common.console.stderr.isatty() is False
     finally:
         _common.set_quiet(False)
     assert capsys.readouterr().err == ""
-    assert _common.console.stderr is __import__("sys").stderr
     assert main(["--quiet", "compare", PIGLET, "--starts", "0"]) == 2
     assert "musclebench: error: --starts" in capsys.readouterr().err
 

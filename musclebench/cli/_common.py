@@ -135,51 +135,6 @@ class Progress:
         sys.stderr.flush()
 
 
-class _WarningsOnly:
-    """A stderr that passes on only lines starting ``musclebench: warning`` or ``musclebench:
-    error`` (any other line is progress or information)."""
-
-    KEEP = ("musclebench: warning", "musclebench: error")
-
-    def __init__(self, stream):
-        self.stream = stream
-        self.line = ""
-
-    def write(self, text: str) -> int:
-        self.line += text
-        *lines, self.line = re.split(r"[\r\n]", self.line)  # a bar redraws after "\r"
-        for line in lines:
-            if line.startswith(self.KEEP):
-                self.stream.write(line + "\n")
-        return len(text)
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-    def isatty(self) -> bool:
-        return False  # no bar is drawn
-
-    def __getattr__(self, name):
-        return getattr(self.stream, name)
-
-
-class _Console:
-    """``sys`` for a command module that writes progress and information with
-    ``print(..., file=sys.stderr)`` itself: ``from ._common import console as sys`` makes its
-    ``sys.stderr`` honour ``--quiet`` (warnings and errors still shown); everything else is
-    the real :mod:`sys`."""
-
-    @property
-    def stderr(self):
-        return _WarningsOnly(sys.stderr) if _QUIET else sys.stderr
-
-    def __getattr__(self, name):
-        return getattr(sys, name)
-
-
-console = _Console()
-
-
 # -- parameter values -------------------------------------------------------------------------
 def parse_assignments(items: Optional[Iterable[str]], option: str = "--set") -> dict[str, float]:
     """``["activation.m=12", ...]`` → ``{"activation.m": 12.0}`` with clear errors."""

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import sys
-import time
 
 from ..errors import MusclebenchError
-from ._common import emit, format_table
+from ._common import Progress, emit, format_table, info
 from ._fit_options import add_fit_options, add_role_options, fit_kwargs, selected_combinations
 
 # The heavy modules (lmfit, scipy.stats, numba) are imported in run(), so that other commands
@@ -34,36 +33,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-class Progress:
-    """A progress bar on stderr (one line per fit when stderr is not a terminal)."""
-
-    def __init__(self, total: int):
-        self.total = total
-        self.t0 = time.perf_counter()
-        self.tty = sys.stderr.isatty()
-        if self.tty:
-            self._draw(0, "")
-
-    def _draw(self, done: int, label: str) -> None:
-        width = 24
-        fill = int(width * done / max(self.total, 1))
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} "
-                         f"{time.perf_counter() - self.t0:6.1f} s  {label[:50]:<50}")
-        sys.stderr.flush()
-
-    def __call__(self, done: int, total: int, res) -> None:
-        from ..report.files import printable
-
-        label = printable(f"{res.combination} {res.status}")
-        if self.tty:
-            self._draw(done, label)
-            if done == total:
-                sys.stderr.write("\n")
-        else:
-            sys.stderr.write(f"[{done}/{total}] {label} ({res.seconds:.1f} s)\n")
-        sys.stderr.flush()
-
-
 def run(args) -> int:
     from ..comparison import ROW_COLUMNS, compare
     from ..data.dataset import load_dataset
@@ -74,7 +43,7 @@ def run(args) -> int:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
     dataset = load_dataset(args.path)
     combos = selected_combinations(args, get_registry())
-    options = fit_kwargs(args)
+    options = fit_kwargs(args, dataset)
     jobs = options["jobs"]
     _warn_size(len(combos), args.starts, args.max_nfev, len(dataset.trials), jobs)
     ranking = compare(
@@ -85,9 +54,8 @@ def run(args) -> int:
     if args.cv:
         from ..crossval import cross_validate
 
-        print(f"musclebench: cross-validation: {len(combos) * len(dataset.trials)} fits "
-              f"({len(combos)} combinations x {len(dataset.trials)} held-out trials)",
-              file=sys.stderr)
+        info(f"musclebench: cross-validation: {len(combos) * len(dataset.trials)} fits "
+              f"({len(combos)} combinations x {len(dataset.trials)} held-out trials)")
         ranking.cv = cross_validate(dataset, combos, ranking.settings, jobs=jobs,
                                     scheduler=args.scheduler,
                                     progress=Progress(len(combos) * len(dataset.trials)),
@@ -97,8 +65,8 @@ def run(args) -> int:
 
         n_leading = len(leading(ranking))
         n_fits = args.bootstrap * n_leading
-        print(f"musclebench: bootstrap: {n_fits} fits ({args.bootstrap} replicates x "
-              f"{n_leading} leading combinations)", file=sys.stderr)
+        info(f"musclebench: bootstrap: {n_fits} fits ({args.bootstrap} replicates x "
+              f"{n_leading} leading combinations)")
         ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
                                       seed=args.seed, jobs=jobs, scheduler=args.scheduler,
                                       progress=Progress(n_fits),
@@ -106,8 +74,7 @@ def run(args) -> int:
     if args.subsets:
         from ..subsets import select_subsets
 
-        print(f"musclebench: {args.subsets} subset selection of {len(combos)} combinations",
-              file=sys.stderr)
+        info(f"musclebench: {args.subsets} subset selection of {len(combos)} combinations")
         ranking.subsets = select_subsets(dataset, ranking, combos, args.subsets, jobs=jobs,
                                          scheduler=args.scheduler, output=args.output,
                                          resume=args.resume, progress=Progress(len(combos)),
@@ -116,7 +83,7 @@ def run(args) -> int:
         from ..report.compare_report import write_compare_outputs
 
         report = write_compare_outputs(ranking, dataset, {c.name: c for c in combos}, args.output)
-        print(f"musclebench: wrote {report.parent}/ (report: {report})", file=sys.stderr)
+        info(f"musclebench: wrote {report.parent}/ (report: {report})")
     if args.format == "json":
         emit(ranking.to_json())
     elif args.format == "csv":

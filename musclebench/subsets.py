@@ -261,12 +261,13 @@ class SubsetsResult:
         for sel in ok:
             missed = sel.full_missed
             if missed:
+                gain = self.n_eff * math.log(missed["sse_after"] / missed["sse_before"])
                 out.append(f"warning: the comparison's fit of {sel.combination} missed its "
                            f"optimum (SSE {missed['sse_before']:.6g}): the fit with "
                            f"{missed['from']} held fell below it, and the refit of every "
-                           f"parameter from there reached {missed['sse_after']:.6g}; its "
-                           "ranking row is too pessimistic (rerun compare with more --starts "
-                           "or --extend all)")
+                           f"parameter from there reached {missed['sse_after']:.6g} "
+                           f"(AIC_eff {gain:+.2f}); its ranking row is too pessimistic (rerun "
+                           "compare with more --starts or --extend all)")
         lead = self.rows()[0]
         out.append(f"best selected subset: {lead['combination']} with {lead['k']} fitted "
                    f"parameters ({lead['delta_full']:+.2f} AIC_eff against its full fit)")

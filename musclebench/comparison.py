@@ -17,13 +17,14 @@ import math
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from . import __version__
 from .errors import FitError, MusclebenchError
 from .executors import run_tasks
+from .progress import resolve as resolve_progress
 from .fit import criteria
 from .fit.optimise import DEFAULT_STARTS, FitResult, extend_fit, fit_problem
 from .fit.problem import DEFAULT_WINDOW, FitProblem
@@ -242,6 +243,28 @@ class Ranking:
             atomic_write(path, text)
         return text
 
+    def to_dataframe(self):
+        """The ranking as a :class:`pandas.DataFrame` (one row per combination, the columns of
+        :data:`ROW_COLUMNS`, best first); needs pandas."""
+        from .report.tables import to_dataframe
+
+        return to_dataframe(self.rows, ROW_COLUMNS)
+
+    def parameters_dataframe(self):
+        """:meth:`parameter_rows` as a :class:`pandas.DataFrame`; needs pandas."""
+        from .report.tables import to_dataframe
+
+        return to_dataframe(self.parameter_rows(), PARAMETER_COLUMNS)
+
+    def _repr_html_(self) -> str:
+        from .report.tables import html_table
+
+        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
+                                                    "aic_eff", "bic_eff", "activation",
+                                                    "eccentric", "series")]
+        return html_table(self.rows, cols, caption=f"{self.dataset_name}: ranked by AIC",
+                          notes=self.verdict().sentences())
+
     def parameter_rows(self) -> list[dict[str, Any]]:
         """Long table: combination, parameter, value, stderr, fitted."""
         out = []
@@ -253,9 +276,12 @@ class Ranking:
         return out
 
 
-ROW_COLUMNS = ("rank", "combination", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
+ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
                "akaike_weight", "aicc", "bic", "n_eff", "aic_eff", "delta_aic_eff", "weight_eff",
                "bic_eff", "starts_at_best", "converged_at_best", "at_bound", "message")
+
+
+PARAMETER_COLUMNS = ("combination", "parameter", "value", "stderr", "fitted")
 
 
 def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
@@ -335,7 +361,7 @@ def compare(
     resume: bool = False,
     registry=None,
     combos: Optional[Sequence[Combination]] = None,
-    progress: Optional[Callable[[int, int, FitResult], None]] = None,
+    progress: Union[None, bool, Callable[[int, int, FitResult], None]] = None,
     fit_timeout: Optional[float] = None,
     scheduler_timeout: float = 10.0,
     isolate: bool = False,
@@ -372,7 +398,8 @@ def compare(
         If given, each finished fit is saved to ``output/fits/`` at once (atomically), which
         ``resume=True`` reuses; the ranking files are written by :func:`musclebench.report`.
     progress
-        Called as ``progress(done, total, result)`` after each fit.
+        ``True``: a progress bar (tqdm when installed, else a line per fit on stderr); or a
+        callable, called as ``progress(done, total, result)`` after each fit.
     fit_timeout
         Wall-clock limit [s] per combination; a fit still running then is stopped and becomes
         a ``failed`` row with the reason (``None``: no limit). Implies worker processes.
@@ -388,6 +415,7 @@ def compare(
     """
     if starts < 1:
         raise FitError(f"--starts must be at least 1, got {starts}")
+    progress = resolve_progress(progress, "compare")
     if jobs < 1:
         raise FitError(f"--jobs must be at least 1, got {jobs}")
     settings = CompareSettings(

@@ -39,7 +39,11 @@ class TaskFailure(MusclebenchError):
 def counting(progress: Optional[Callable[[int, int, Any], None]], total: int
              ) -> Callable[[int, Any], None]:
     """An ``on_done`` for :func:`run_tasks` that calls ``progress(done, total, result)`` in
-    completion order (``progress`` may be ``None``)."""
+    completion order (``progress`` may be ``None``, or ``True`` for a progress bar, see
+    :mod:`musclebench.progress`)."""
+    from .progress import resolve
+
+    progress = resolve(progress)
     count = [0]
 
     def done(i: int, result: Any) -> None:

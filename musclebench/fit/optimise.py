@@ -127,6 +127,24 @@ class FitResult:
     def bic(self) -> float:
         return criteria.bic(self.sse, self.n_points, self.k) if self.ok else math.nan
 
+    def parameter_rows(self) -> list[dict[str, Any]]:
+        """One row per parameter: name, value, standard error, fitted, at a bound."""
+        return [{"parameter": n, "value": v, "stderr": self.stderr.get(n),
+                 "fitted": n in self.free, "at_bound": self.at_bound.get(n)}
+                for n, v in self.values.items()]
+
+    def _repr_html_(self) -> str:
+        from ..report.tables import html_table
+
+        if not self.ok:
+            return html_table([], [], caption=f"{self.combination}: failed",
+                              notes=[self.message])
+        note = (f"SSE {self.sse:.6g}, RMSE {self.rmse:.4g} N, k = {self.k}, AIC {self.aic:.2f}; "
+                f"{self.n_best_converged}/{self.n_starts} starts converged at the best")
+        return html_table([r for r in self.parameter_rows() if r["fitted"]],
+                          ["parameter", "value", "stderr", "at_bound"],
+                          caption=self.combination, notes=[note], floatfmt=".6g")
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["key"] = list(self.key)

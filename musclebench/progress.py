@@ -21,13 +21,16 @@ class TqdmProgress:
 
     def __init__(self, desc: str = "musclebench"):
         self.desc = desc
-        self.bar = None
+        self.bar = self._new()  # started now, so the first rate shown is a real one
 
-    def __call__(self, done: int, total: int, result: Any) -> None:
+    def _new(self):
         from tqdm.auto import tqdm
 
-        if self.bar is None:
-            self.bar = tqdm(total=total, desc=self.desc)
+        return tqdm(total=None, desc=self.desc)
+
+    def __call__(self, done: int, total: int, result: Any) -> None:
+        if self.bar is None:  # a further round after the bar was closed
+            self.bar = self._new()
         if self.bar.total != total:
             self.bar.total = total
         self.bar.n = done

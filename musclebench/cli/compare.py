@@ -90,7 +90,8 @@ def run(args) -> int:
         emit(ranking.to_csv())
     else:
         cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
-                                                    "aic_eff", "bic_eff", "at_bound")]
+                                                    "aic_eff", "bic_eff", "at_bound",
+                                                    "activation", "eccentric", "series")]
         emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, {dataset.n_points} points); "
              f"ranked by AIC\n")
         for sentence in ranking.verdict().sentences():

@@ -49,7 +49,7 @@ class FreeParameter:
     kind: str = "model"
 
 
-#: Relative forward-difference step of model parameters (× max(|x|, 1e-3 · bound range)).
+#: Relative forward-difference step of model parameters (× ``max(|x|, 1e-3 · bound range)``).
 #: About sqrt(RTOL): the forces carry the integrator's error (~RTOL), so a smaller step turns
 #: it into Jacobian noise that stalls the optimiser (docs/fitting.md, "When a start converges").
 FD_REL_STEP = 1e-4
@@ -192,7 +192,7 @@ class ForwardModel:
         x, f0
             The point and the forces there (one array per trial).
         steps
-            Absolute step of each entry of x (default: ``FD_REL_STEP`` · max(|x|, 10⁻³ · bound
+            Absolute step of each entry of x (default: ``FD_REL_STEP`` · max(abs(x), 10⁻³ · bound
             range) for model parameters, ``FD_SWITCH_STEP`` for switching times). A zero step
             gives a zero column.
         central

@@ -18,7 +18,7 @@ from .kernel import status as st
 from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
 
-#: Default integration tolerances (chosen with benchmarks/bench_simulate.py: max |ΔF| ≪ 1e-4 N).
+#: Default integration tolerances (chosen with benchmarks/bench_simulate.py: ``max |ΔF|`` ≪ 1e-4 N).
 RTOL = 2e-8
 ATOL_L = 1e-10
 ATOL_X = 1e-9

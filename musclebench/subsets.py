@@ -21,7 +21,7 @@ The search is greedy, one parameter a step, as PEtab Select does for parameter t
 The candidates of a step are tried in the order of their predicted change of the criterion,
 computed from the sensitivities (the Jacobian of the residuals) at the current optimum: holding
 θ_p at v_p raises the SSE by about (θ_p − v_p)² / [(JᵀJ)⁻¹]_pp (the Wald statistic); freeing
-θ_p lowers it by about (J_p⊥ · r)² / |J_p⊥|², J_p⊥ the part of its sensitivity the free
+θ_p lowers it by about (J_p⊥ · r)² / ``|J_p⊥|²``, J_p⊥ the part of its sensitivity the free
 parameters cannot take up. Each candidate is then *fitted* — one start from the current
 optimum, which is the optimum of a neighbouring subset — and the first whose fitted criterion
 is lower than the current one is taken. The search ends when no candidate lowers it, so the

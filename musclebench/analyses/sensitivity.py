@@ -3,7 +3,7 @@
 S_p(t) = (∂F_MTC/∂p)(t) · p / F_MTC(t), by central differences with the relative step
 ``rel_step`` (default ±0.1 %), checked against a second evaluation with half the step (±0.05 %):
 the maximum discrepancy between both estimates is reported per parameter. The summary statistic
-is max_t |S_p(t)| over the samples where F_MTC exceeds ``threshold`` (5 %) of the trial's peak,
+is ``max_t |S_p(t)|`` over the samples where F_MTC exceeds ``threshold`` (5 %) of the trial's peak,
 per trial and over all trials; parameters are ranked by it.
 
 A parameter at (or within one step of) a bound is differenced one-sidedly (forward or backward,
@@ -156,7 +156,7 @@ class SensitivityResult:
             return self.force > self.threshold * peak
 
     def max_abs(self, check: bool = False) -> np.ndarray:
-        """max_t |S_p| over the masked samples, shape (parameters, trials); NaN if failed."""
+        """``max_t |S_p|`` over the masked samples, shape (parameters, trials); NaN if failed."""
         S = self.S_check if check else self.S
         m = self.mask()
         out = np.full(S.shape[:2], np.nan)
@@ -172,7 +172,7 @@ class SensitivityResult:
                 for i, p in enumerate(self.parameters)}
 
     def discrepancy(self) -> dict[str, float]:
-        """Error check: max over masked samples and trials of |S(h) − S(h/2)|, by parameter."""
+        """Error check: max over masked samples and trials of ``|S(h) − S(h/2)|``, by parameter."""
         m = self.mask()
         out = {}
         for i, p in enumerate(self.parameters):
@@ -182,7 +182,7 @@ class SensitivityResult:
         return out
 
     def ranking(self) -> list[str]:
-        """Parameters from most to least influential (overall max |S_p|)."""
+        """Parameters from most to least influential (overall ``max |S_p|``)."""
         ov = self.overall()
         return sorted(self.parameters,
                       key=lambda p: -ov[p] if math.isfinite(ov[p]) else math.inf)
@@ -204,7 +204,7 @@ class SensitivityResult:
         return rows
 
     def trial_rows(self) -> list[dict[str, Any]]:
-        """max |S_p| per parameter and trial (long format)."""
+        """``max |S_p|`` per parameter and trial (long format)."""
         mx = self.max_abs()
         return [{"parameter": self.labels[i], "trial": self.trial_ids[j],
                  "l_mtc": self.lengths[j], "max_abs_S": float(mx[i, j])}

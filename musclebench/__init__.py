@@ -40,10 +40,10 @@ SUBPACKAGES = ("analyses", "cli", "data", "fit", "kernel", "model", "report")
 
 def __getattr__(name: str):
     # Lazy imports keep ``import musclebench`` light for plugin modules.
-    if name in ("get_registry", "build_registry"):
+    if name in ("get_registry", "build_registry", "combinations", "combination"):
         from . import registry
         return getattr(registry, name)
-    if name in ("combinations", "combination", "Combination", "ModelParameters"):
+    if name in ("Combination", "ModelParameters"):
         from .model import combination as _c
         return getattr(_c, name)
     if name in ("Protocol", "simulate_ice", "ICEResult"):

@@ -26,9 +26,11 @@ from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .progress import resolve as resolve_progress
 from .fit import criteria
-from .fit.optimise import DEFAULT_STARTS, FitResult, extend_fit, fit_problem
-from .fit.problem import DEFAULT_WINDOW, FitProblem
-from .model.combination import Combination, combinations
+from .fit.defaults import DEFAULT_MAX_NFEV, DEFAULT_STARTS, DEFAULT_WINDOW, MAX_STARTS_FACTOR
+from .fit.optimise import FitResult, extend_fit, fit_problem
+from .fit.problem import FitProblem
+from .model.combination import Combination
+from .registry import combinations
 from .report.files import atomic_write, dumps, provenance, write_json
 from .verdict import Verdict, verdict
 from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
@@ -52,12 +54,12 @@ class CompareSettings:
     weighting: str = "trial"
     fit: Optional[tuple[str, ...]] = None
     fix: tuple[tuple[str, float], ...] = ()
-    max_nfev: int = 60
+    max_nfev: int = DEFAULT_MAX_NFEV
     #: narrower fit ranges for this run: ((name, lower, upper), ...), over the dataset's
     bounds: tuple[tuple[str, float, float], ...] = ()
     #: adaptive multi-start budget: at most this many starts per combination (= ``starts``:
     #: no adaptive starts); see :func:`compare`
-    max_starts: int = 4 * DEFAULT_STARTS
+    max_starts: int = MAX_STARTS_FACTOR * DEFAULT_STARTS
     #: which fits the adaptive multi-start extends: ``"leading"`` (those that could change the
     #: leading group) or ``"all"``
     extend: str = "leading"
@@ -119,8 +121,6 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
 #: best SSE (within ``SAME_OPTIMUM_RTOL``) or it has run ``max_starts`` starts.
 AGREE = 3
 LEADING_DELTA = 10.0
-#: Default budget of the adaptive multi-start, in multiples of ``starts``.
-MAX_STARTS_FACTOR = 4
 
 
 def lead_delta(row: Mapping[str, Any]) -> Optional[float]:
@@ -246,18 +246,18 @@ class Ranking:
     def to_dataframe(self):
         """The ranking as a :class:`pandas.DataFrame` (one row per combination, the columns of
         :data:`ROW_COLUMNS`, best first); needs pandas."""
-        from .report.tables import to_dataframe
+        from .tables import to_dataframe
 
         return to_dataframe(self.rows, ROW_COLUMNS)
 
     def parameters_dataframe(self):
         """:meth:`parameter_rows` as a :class:`pandas.DataFrame`; needs pandas."""
-        from .report.tables import to_dataframe
+        from .tables import to_dataframe
 
         return to_dataframe(self.parameter_rows(), PARAMETER_COLUMNS)
 
     def _repr_html_(self) -> str:
-        from .report.tables import html_table
+        from .tables import html_table
 
         cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
                                                     "aic_eff", "bic_eff", "activation",
@@ -354,7 +354,7 @@ def compare(
     bounds: Optional[Mapping[str, tuple[float, float]]] = None,
     max_starts: Optional[int] = None,
     extend: str = "leading",
-    max_nfev: int = 60,
+    max_nfev: int = DEFAULT_MAX_NFEV,
     jobs: int = 1,
     scheduler: Optional[str] = None,
     output: Optional[str | Path] = None,

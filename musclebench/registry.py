@@ -8,6 +8,7 @@ something invalid is recorded in :attr:`Registry.problems` by name and skipped; 
 from __future__ import annotations
 
 import importlib.metadata as md
+import itertools
 from dataclasses import dataclass, field
 from typing import Iterable, Optional
 
@@ -15,6 +16,7 @@ import pluggy
 
 from . import hookspecs
 from .errors import PluginError
+from .model.combination import Combination
 from .model.roles import ROLES, ActivationModel, EccentricBranch, SeriesElement, SubModel
 from .parameters import ParameterSet, specs
 
@@ -234,3 +236,38 @@ def get_registry(refresh: bool = False) -> Registry:
     if _default is None or refresh:
         _default = build_registry()
     return _default
+
+
+def combinations(registry: Optional[Registry] = None, activation=None, eccentric=None,
+                 series=None) -> list[Combination]:
+    """Every combination of registered sub-models, optionally restricted by name lists, as a
+    list (``len(combinations())`` is the number of combinations).
+
+    Parameters
+    ----------
+    registry
+        A :class:`Registry`; the installed plugins by default.
+    activation, eccentric, series
+        Sequences of names to keep for that role (``None``: all).
+    """
+    reg = registry or get_registry()
+    chosen = []
+    for role, names in zip(ROLES, (activation, eccentric, series)):
+        if names is None:
+            chosen.append(list(reg.submodels[role].values()))
+        else:
+            chosen.append([reg.get(role, n) for n in names])
+    return [Combination(a, e, s, presets=reg.presets)  # type: ignore[arg-type]
+            for a, e, s in itertools.product(*chosen)]
+
+
+def combination(activation: str, eccentric: str, series: str,
+                registry: Optional[Registry] = None) -> Combination:
+    """Build a combination from its three sub-model names."""
+    reg = registry or get_registry()
+    return Combination(
+        reg.get("activation", activation),  # type: ignore[arg-type]
+        reg.get("eccentric", eccentric),  # type: ignore[arg-type]
+        reg.get("series", series),  # type: ignore[arg-type]
+        presets=reg.presets,
+    )

@@ -27,16 +27,27 @@ def test_every_listed_command_is_registered():
     assert set(sub.choices) == set(COMMANDS)
 
 
-def test_compare_cli_defaults_match_the_library():
-    """cli/_fit_options.py restates two defaults to avoid importing lmfit/numba at parse
-    time."""
-    from musclebench.cli import _fit_options as cli_compare
-    from musclebench.fit.optimise import DEFAULT_STARTS
-    from musclebench.fit.problem import DEFAULT_WINDOW
-
-    assert cli_compare.DEFAULT_STARTS == DEFAULT_STARTS
-    parser = build_parser()
+def sub_help(parser, command):
     sub = next(a for a in parser._actions if a.dest == "command")
-    for command in ("compare", "profile"):
-        help_text = sub.choices[command].format_help()
-        assert f"default {DEFAULT_WINDOW[0]} {DEFAULT_WINDOW[1]}" in " ".join(help_text.split())
+    return sub.choices[command].format_help()
+
+
+def test_compare_cli_defaults_are_the_librarys():
+    """The fit commands' defaults come from musclebench.fit.defaults, like CompareSettings'
+    (one home per number): parsing no options gives the library's default settings."""
+    from musclebench.cli._fit_options import fit_kwargs
+    from musclebench.comparison import CompareSettings
+
+    parser = build_parser()
+    default = CompareSettings()
+    for command in ("compare", "profile", "recover"):
+        argv = [command, "datasets/piglet"] + (["--combination", "hatze/haeufle2014/haeufle2014"]
+                                               if command == "profile" else [])
+        kw = fit_kwargs(parser.parse_args(argv))
+        assert kw["starts"] == default.starts and kw["max_nfev"] == default.max_nfev
+        assert kw["window"] == default.window and kw["switching"] == default.switching
+        assert kw["weighting"] == default.weighting and kw["extend"] == default.extend
+        assert kw["max_starts"] is None  # compare() then uses MAX_STARTS_FACTOR x starts
+        help_text = " ".join(sub_help(parser, command).split())
+        assert f"default {default.window[0]:g} {default.window[1]:g}" in help_text
+        assert f"(default {default.max_nfev})" in help_text

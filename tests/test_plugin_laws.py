@@ -40,7 +40,8 @@ def _builtin(role, name):
 def _combination(activation=None, eccentric=None, series=None):
     return Combination(activation or _builtin("activation", "zajac"),
                        eccentric or _builtin("eccentric", "haeufle2014"),
-                       series or _builtin("series", "haeufle2014"))
+                       series or _builtin("series", "haeufle2014"),
+                       presets=mb.get_registry().presets)
 
 
 class FractionZajac(Zajac):

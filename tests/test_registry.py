@@ -8,7 +8,7 @@ import pytest
 
 import musclebench as mb
 from musclebench import ActivationModel, ParameterSet, hookimpl, param
-from musclebench.model.combination import combinations
+from musclebench.registry import combinations
 from musclebench.presets import Preset
 from musclebench.registry import ENTRY_POINT_GROUP, build_registry
 
@@ -292,12 +292,12 @@ def test_subclass_overriding_a_law_runs_its_override():
     times = [0.12, 0.2]
     out = {}
     for act in (reg.get("activation", "zajac"), SlowZajac()):
-        comb = Combination(act, ecc, ser)
+        comb = Combination(act, ecc, ser, presets=reg.presets)
         out[act.name] = simulate_ice(comb, comb.parameters("piglet"), 0.0615, times=times).F_MTC
     # half the rate: at 20 ms after t_on the slow model's force is clearly lower
     assert out["slow-zajac"][0] < 0.9 * out["zajac"][0]
     # and equals a Zajac with twice tau (the same law, written differently)
-    comb = Combination(reg.get("activation", "zajac"), ecc, ser)
+    comb = Combination(reg.get("activation", "zajac"), ecc, ser, presets=reg.presets)
     ref = simulate_ice(comb, comb.parameters("piglet", {"activation.tau": 0.05}), 0.0615,
                        times=times).F_MTC
     np.testing.assert_allclose(out["slow-zajac"], ref, rtol=0, atol=1e-9)
@@ -316,3 +316,22 @@ def test_law_taking_self_is_reported_at_registration():
     msg = " ".join(_problems_of(reg, "mb_test_selflaw"))
     assert "activity" in msg and "@staticmethod" in msg and "self-law" in msg
     assert "self-law" not in reg.names("activation")
+
+
+def test_a_preset_by_name_needs_the_registry_that_built_the_combination():
+    """The model layer does not reach up to the process registry: a combination built by hand
+    resolves a preset name only with the presets it was given."""
+    from musclebench.errors import ParameterError
+    from musclebench.model.combination import Combination
+
+    reg = build_registry()
+    parts = (reg.get("activation", "zajac"), reg.get("eccentric", "haeufle2014"),
+             reg.get("series", "haeufle2014"))
+    with pytest.raises(ParameterError, match="not built by a registry"):
+        Combination(*parts).parameters("piglet")
+    made = Combination(*parts, presets=reg.presets)
+    assert made.parameters("piglet").activation.tau == reg.preset("piglet").for_submodel(
+        "activation", "zajac", {"tau"})["tau"]
+    assert made == Combination(*parts)  # the presets do not enter equality
+    with pytest.raises(ParameterError, match="no parameter preset named 'pigeon'"):
+        made.parameters("pigeon")

@@ -19,13 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
+from ..data.literature import PIGLET_SIM_LENGTHS as PIGLET_LENGTHS
+from ..data.literature import REFERENCE_COMBINATION as DEFAULT_COMBINATION
 from ..errors import MusclebenchError, ParameterError
-
-#: MTC lengths [m] of the eight piglet ICEs (docs/model.md §7).
-PIGLET_LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
-
-#: The combination of the paper's reference results (docs/model.md §8).
-DEFAULT_COMBINATION = ("hatze", "haeufle2014", "haeufle2014")
 
 __all__ = ["PIGLET_LENGTHS", "DEFAULT_COMBINATION", "FitValues", "load_fit_values",
            "switching_from_values", "trial_label"]

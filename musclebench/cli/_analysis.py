@@ -61,7 +61,7 @@ def _names(value, default: str) -> list[str]:
 
 
 def combinations_from(args) -> list:
-    from ..model.combination import combination
+    from ..registry import combination
 
     out = []
     fit_comb = getattr(args, "_fit_combination", None)

@@ -7,9 +7,9 @@ import math
 from typing import Any, Optional
 
 from ..errors import MusclebenchError, ParameterError
+from ..fit.defaults import DEFAULT_MAX_NFEV, DEFAULT_STARTS, DEFAULT_WINDOW, MAX_STARTS_FACTOR
 from ._common import add_list, as_list, parse_assignments
 
-DEFAULT_STARTS = 4  # = musclebench.fit.optimise.DEFAULT_STARTS (not imported: lmfit is slow)
 #: Default ``--fit-timeout`` [s]: far above any fit of the bundled plugins (seconds to minutes).
 DEFAULT_FIT_TIMEOUT = 1800.0
 
@@ -32,7 +32,7 @@ def selected_combinations(args, registry) -> list:
     the registry are printed as warnings."""
     import sys
 
-    from ..model.combination import combinations
+    from ..registry import combinations
 
     for problem in registry.problems:
         print(f"musclebench: warning: {problem}", file=sys.stderr)
@@ -57,7 +57,8 @@ def add_fit_options(p) -> None:
     p.add_argument("--switching", choices=("per-trial", "shared", "fixed"), default="per-trial",
                    help="fit switching times per trial (default), shared, or keep them nominal")
     p.add_argument("--window", nargs=2, type=float, metavar=("BEFORE", "AFTER"),
-                   help="switching-time window around nominal [s] (default 0.05 0.05)")
+                   help="switching-time window around nominal [s] (default "
+                        f"{DEFAULT_WINDOW[0]:g} {DEFAULT_WINDOW[1]:g})")
     p.add_argument("--weighting", choices=("trial", "point"), default="trial",
                    help="trial: every trial weighs the same (default); point: every point")
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
@@ -65,14 +66,14 @@ def add_fit_options(p) -> None:
     p.add_argument("--max-starts", type=int, default=None, metavar="N",
                    help="adaptive multi-start budget: fits that could change the leading group "
                         "get further starts until 3 converged starts agree, up to N starts "
-                        "(default 4 x --starts; = --starts: off)")
+                        f"(default {MAX_STARTS_FACTOR} x --starts; = --starts: off)")
     p.add_argument("--extend", choices=("leading", "all"), default="leading",
                    help="which fits the adaptive multi-start extends: those within corrected "
                         "dAIC 10 of the best (default) or all")
     p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
-    p.add_argument("--max-nfev", type=int, default=60,
+    p.add_argument("--max-nfev", type=int, default=DEFAULT_MAX_NFEV,
                    help="evaluations per run of the optimiser; a start is up to 5 runs "
-                        "(default 60)")
+                        f"(default {DEFAULT_MAX_NFEV})")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://host:port)")
     p.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="S",
@@ -133,7 +134,7 @@ def held_values(args, dataset=None, combos=None) -> dict[str, float]:
 
         dataset = load_dataset(args.path)
     if combos is None:
-        from ..model.combination import combination
+        from ..registry import combination
 
         combos = [combination(*args.combination.split("/"))]
     fixed = dict(getattr(dataset, "fixed_parameters", {}) or {})
@@ -164,7 +165,6 @@ def fit_kwargs(args, dataset=None, combos=None) -> dict[str, Any]:
     (the executor's ``jobs`` included); ``dataset`` and ``combos`` as for
     :func:`held_values`."""
     from ..executors import default_jobs
-    from ..fit.problem import DEFAULT_WINDOW
 
     return dict(
         starts=args.starts, seed=args.seed, switching=args.switching,

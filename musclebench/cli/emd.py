@@ -80,7 +80,7 @@ def _fit_now(ds, seed):
     """Fit the reference combination with the comparison's fitter (8 starts)."""
     from ..analyses import DEFAULT_COMBINATION
     from ..analyses.emd import fit_switching
-    from ..model.combination import combination
+    from ..registry import combination
 
     comb = combination(*DEFAULT_COMBINATION)
     return fit_switching(ds, comb, starts=8, seed=seed), f"fit_problem({comb.name}, 8 starts)"

@@ -53,7 +53,7 @@ def _label(prof) -> str:
 
 def run(args) -> int:
     from ..data.dataset import load_dataset
-    from ..model.combination import combination
+    from ..registry import combination
     from ..profile_likelihood import profile
     from ..registry import get_registry
     from ..report.files import dumps, printable

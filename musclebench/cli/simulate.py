@@ -81,7 +81,7 @@ def _json(cols: dict[str, "np.ndarray"], meta: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Build the combination and parameters, simulate, write the columns."""
-    from ..model.combination import combination
+    from ..registry import combination
     from ..registry import get_registry
     from ..report.files import atomic_write
     from ..simulate import Protocol, simulate_ice

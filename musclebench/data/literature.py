@@ -13,6 +13,9 @@ PIGLET_SUFFIXES = ("085", "088", "091", "094", "100", "103", "108", "110")
 PIGLET_SIM_LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
 #: Nominal stimulation protocol [s].
 PIGLET_PROTOCOL = {"t_on": 0.1, "t_off": 1.1, "t_end": 1.5}
+#: The combination of the paper's reference results (docs/model.md §8): the default reference
+#: model of the analyses and the generator of the embedded synthetic dataset.
+REFERENCE_COMBINATION = ("hatze", "haeufle2014", "haeufle2014")
 
 #: The "literature" parameters the seed paper kept fixed (SEE, PEE, F_max, l_opt, force–length);
 #: the dynamic ones (CE concentric/eccentric, activation, damping, switching times) are fitted.
@@ -32,7 +35,7 @@ GUENTHER2007_CITATION = (
 )
 
 
-def fixed_parameters(preset: str = "piglet", combination: str = "hatze/haeufle2014/haeufle2014"
+def fixed_parameters(preset: str = "piglet", combination: str = "/".join(REFERENCE_COMBINATION)
                      ) -> dict[str, float]:
     """Values of :data:`LITERATURE_PARAMETERS` in a registered preset."""
     from .. import combination as _combination

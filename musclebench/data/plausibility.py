@@ -22,7 +22,7 @@ warnings (printed, the dataset is still used)
     - a passive force at rest above :data:`PASSIVE_WARN_FACTOR` x F_max.
 
 The model quantities come from the dataset's preset with its fixed parameters, evaluated with
-the reference combination (:data:`musclebench.analyses.DEFAULT_COMBINATION`, or the dataset's
+the reference combination (:data:`musclebench.data.literature.REFERENCE_COMBINATION`, or the dataset's
 ``truth.combination``). If the parameters cannot be built, the model checks are skipped.
 """
 from __future__ import annotations
@@ -50,7 +50,7 @@ def _model(meta):
     """(combination, parameters) of the reference model for this metadata, or None."""
     try:
         from .. import combination
-        from ..analyses import DEFAULT_COMBINATION
+        from .literature import REFERENCE_COMBINATION as DEFAULT_COMBINATION
 
         names = DEFAULT_COMBINATION
         if meta.truth is not None and meta.truth.combination.count("/") == 2:

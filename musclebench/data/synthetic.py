@@ -19,12 +19,13 @@ import numpy as np
 from .. import __version__
 from .dataset import Dataset, Trial
 from .literature import (
-    GUENTHER2007_CITATION, PIGLET_PROTOCOL, PIGLET_SIM_LENGTHS, PIGLET_SUFFIXES, fixed_parameters,
+    GUENTHER2007_CITATION, PIGLET_PROTOCOL, PIGLET_SIM_LENGTHS, PIGLET_SUFFIXES,
+    REFERENCE_COMBINATION, fixed_parameters,
 )
 from .schema import DatasetMetadata
 
 PIGLET_SEED = 2016
-PIGLET_COMBINATION = "hatze/haeufle2014/haeufle2014"
+PIGLET_COMBINATION = "/".join(REFERENCE_COMBINATION)
 #: Integrator tolerance used for generation, pinned so that a change of the simulator's default
 #: does not silently change generated data.
 GENERATION_RTOL = 2e-8

@@ -24,13 +24,13 @@ import numpy as np
 from scipy.stats import qmc
 from threadpoolctl import threadpool_limits
 
+from .defaults import DEFAULT_MAX_NFEV, DEFAULT_STARTS
 from ..errors import MusclebenchError
 from . import criteria
 from .problem import FitProblem, lmfit_name
 
 #: Default multi-start size (benchmarks/bench_compare.py: on the synthetic piglet data 4 starts
 #: reach the optimum of 40 to 3.5e-11 relative).
-DEFAULT_STARTS = 4
 #: Starts whose SSE is within this relative distance of the best count as reaching the optimum.
 SAME_OPTIMUM_RTOL = 1e-3
 #: Convergence tolerances of scipy's least_squares (relative change of cost / of x).
@@ -134,7 +134,7 @@ class FitResult:
                 for n, v in self.values.items()]
 
     def _repr_html_(self) -> str:
-        from ..report.tables import html_table
+        from ..tables import html_table
 
         if not self.ok:
             return html_table([], [], caption=f"{self.combination}: failed",
@@ -265,7 +265,7 @@ def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
 
 
 def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0,
-                max_nfev: int = 60
+                max_nfev: int = DEFAULT_MAX_NFEV
                 ) -> FitResult:
     """Fit one problem from ``starts`` seeded starts and keep the best.
 

@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import FitError, MusclebenchError, ParameterError
 from ..forward import FreeParameter, ForwardModel, TrialSetup, model_free, switching_parameters
 from ..model.combination import Combination, ModelParameters
+from .defaults import DEFAULT_WINDOW
 from ..simulate import MAX_STEPS, Protocol
 
 __all__ = ["FitProblem", "FreeParameter", "lmfit_name", "SWITCHING_MODES", "DEFAULT_WINDOW",
@@ -36,7 +37,6 @@ SWITCHING_MODES = ("per-trial", "shared", "fixed")
 #: Switching times are fitted within [nominal − 50 ms, nominal + 50 ms]. Recorded switch-off
 #: times in particular are unreliable (Rockenfeller et al. 2016); on the measured piglet curves a
 #: −20 ms limit was reached by half of the trials.
-DEFAULT_WINDOW = (0.05, 0.05)
 WEIGHTINGS = ("trial", "point")
 
 

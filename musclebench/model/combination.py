@@ -1,10 +1,9 @@
 """A combination of one sub-model per role, and the parameter values of a full model."""
 from __future__ import annotations
 
-import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping, Optional
+from typing import Any, Mapping, Optional
 
 from ..errors import ParameterError
 from ..parameters import ParamSpec, ParameterSet, specs, validate
@@ -22,6 +21,10 @@ class Combination:
     activation: ActivationModel
     eccentric: EccentricBranch
     series: SeriesElement
+    #: preset name → :class:`musclebench.presets.Preset`, for :meth:`parameters` with a preset
+    #: name (set by the registry that built the combination)
+    presets: Optional[Mapping[str, Any]] = field(default=None, compare=False, hash=False,
+                                                 repr=False)
 
     @property
     def key(self) -> tuple[str, str, str]:
@@ -60,6 +63,18 @@ class Combination:
             names += [f"{r}.{n}" for n in self.submodel(r).fitted_by_default]
         return names
 
+    def _preset(self, name: str):
+        if self.presets is None:
+            raise ParameterError(f"{self.name}: preset {name!r} given by name, but this "
+                                 "combination was not built by a registry; build it with "
+                                 "musclebench.combination() or pass the Preset itself")
+        try:
+            return self.presets[name]
+        except KeyError:
+            known = ", ".join(sorted(self.presets)) or "none"
+            raise ParameterError(f"no parameter preset named {name!r} (available: "
+                                 f"{known})") from None
+
     def exclusive_groups(self) -> list[tuple[str, ...]]:
         return [tuple(f"{r}.{n}" for n in g) for r in ROLES for g in self.submodel(r).exclusive]
 
@@ -70,14 +85,13 @@ class Combination:
         Parameters
         ----------
         preset
-            A :class:`musclebench.presets.Preset`, a preset name, or ``None``.
+            A :class:`musclebench.presets.Preset`, the name of one registered with the registry
+            that built this combination, or ``None``.
         values
             Overrides by qualified name, e.g. ``{"activation.m": 12.0}``.
         """
         if isinstance(preset, str):
-            from ..registry import get_registry
-
-            preset = get_registry().preset(preset)
+            preset = self._preset(preset)
         groups: dict[str, dict[str, float]] = {g: {} for g in GROUPS}
         if preset is not None:
             for g, model in self.parameter_models().items():
@@ -140,40 +154,3 @@ class ModelParameters:
         models = self.combination.parameter_models()
         built = {g: validate(models[g], groups[g], g) for g in GROUPS}
         return ModelParameters(combination=self.combination, **built)
-
-
-def combinations(registry=None, activation=None, eccentric=None, series=None
-                 ) -> list[Combination]:
-    """Every combination of registered sub-models, optionally restricted by name lists, as a
-    list (``len(combinations())`` is the number of combinations).
-
-    Parameters
-    ----------
-    registry
-        A :class:`musclebench.registry.Registry`; the installed plugins by default.
-    activation, eccentric, series
-        Sequences of names to keep for that role (``None``: all).
-    """
-    from ..registry import get_registry
-
-    reg = registry or get_registry()
-    chosen = []
-    for role, names in zip(ROLES, (activation, eccentric, series)):
-        if names is None:
-            chosen.append(list(reg.submodels[role].values()))
-        else:
-            chosen.append([reg.get(role, n) for n in names])
-    return [Combination(a, e, s)  # type: ignore[arg-type]
-            for a, e, s in itertools.product(*chosen)]
-
-
-def combination(activation: str, eccentric: str, series: str, registry=None) -> Combination:
-    """Build a combination from its three sub-model names."""
-    from ..registry import get_registry
-
-    reg = registry or get_registry()
-    return Combination(
-        reg.get("activation", activation),  # type: ignore[arg-type]
-        reg.get("eccentric", eccentric),  # type: ignore[arg-type]
-        reg.get("series", series),  # type: ignore[arg-type]
-    )

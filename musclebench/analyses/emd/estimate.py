@@ -7,7 +7,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from ...errors import SimulationError
-from ...model.combination import combination
+from ...registry import combination
 from .. import DEFAULT_COMBINATION, resolve_parameters, switching_from_values
 from .calibration import CALIBRATION_SETTINGS, detection_delay
 from .detector import DetectorSettings, detect_switches

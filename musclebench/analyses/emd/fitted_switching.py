@@ -7,7 +7,7 @@ import numpy as np
 
 from ...errors import FitError, MusclebenchError
 from ...forward import TrialSetup
-from ...model.combination import combination
+from ...registry import combination
 from ...simulate import Protocol
 from .. import DEFAULT_COMBINATION, resolve_parameters
 from ..sensitivity import default_parameters

@@ -10,7 +10,7 @@ import html
 import math
 from typing import Any, Mapping, Optional, Sequence
 
-from ..errors import MusclebenchError
+from .errors import MusclebenchError
 
 
 def to_dataframe(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], index: Optional[str] = None):

@@ -347,7 +347,7 @@ def test_rerun_leaves_no_stale_figures(small, tmp_path, capsys):
     two = ["--activation", "hatze,zajac", "--eccentric", "haeufle2014", "--series",
            "haeufle2014", "--starts", "1", "--max-nfev", "3", "--switching", "fixed"]
     assert run(["compare", str(small), *two, "--output", str(out_dir)], capsys)[0] == 0
-    assert len(list((out_dir / "figures").glob("*.png"))) == 4  # two fits, ranking, waterfall
+    assert len(list((out_dir / "figures").glob("*.png"))) == 5  # 2 fits, overlay, ranking, waterfall
     assert run(["compare", str(small), *ONE, "--output", str(out_dir)], capsys)[0] == 0
     figs = sorted(f.name for f in (out_dir / "figures").glob("*.png"))
     assert figs == ["hatze__haeufle2014__haeufle2014.png", "ranking.png", "waterfall.png"]

@@ -2,41 +2,41 @@
 
 Files (each written atomically): ``ranking.csv``, ``ranking.json`` (ranking, every fit,
 objective, provenance: versions, dataset hash, seed and settings), ``parameters.csv``,
-``figures/<combination>.png``, ``figures/ranking.png`` and ``report.md`` tying them together.
-``fits/`` holds one JSON per finished fit (written during the run; used by ``--resume``).
+``figures/<combination>.<fmt>`` (per trial: data, the model on a dense grid, rise and
+relaxation zooms, residuals; the truth on a synthetic dataset), ``figures/overlay.<fmt>`` (the
+top three combinations on the same data), ``figures/ranking.<fmt>``,
+``figures/waterfall.<fmt>`` and ``report.md`` tying them together; ``<fmt>`` is ``png``,
+``svg`` or ``pdf`` (``--figure-format``). ``fits/`` holds one JSON per finished fit (written
+during the run; used by ``--resume``).
 """
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
-
-import numpy as np
+from typing import Optional, Sequence
 
 from ..fit.optimise import STATIONARY_RTOL, STOPS
-from ..fit.problem import FitProblem
+from ..errors import MusclebenchError
 from ..model.combination import Combination
-from .figures import fit_figure, ranking_figure, save, waterfall_figure
+from .curves import dense_curves, truth_curves
+from .figures import (FORMATS, check_format, fit_figure, overlay_figure, ranking_figure, save,
+                      waterfall_figure)
 from .files import atomic_write, format_csv
-
-
-def model_curves(dataset, combination: Combination, result, ranking) -> list[Optional[np.ndarray]]:
-    """Model force at the data's sample times for a fitted combination."""
-    s = ranking.settings
-    problem = FitProblem(dataset, combination,
-                         fit=[n for n in result.free if not n.startswith("switch.")],
-                         fix=dict(s.fix) or None, switching=s.switching, window=s.window,
-                         weighting=s.weighting)
-    x = np.array([result.values[n] for n in problem.names])
-    return [problem.simulate_trial(x, i) for i in range(len(dataset.trials))]
 
 
 def _fname(name: str) -> str:
     return name.replace("/", "__")
 
 
-def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], output) -> Path:
-    """Write every result file of a comparison to ``output``; returns the report path."""
+#: How many of the best combinations the overlay figure shows.
+OVERLAY_TOP = 3
+
+
+def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], output,
+                          figure_format: str = "png") -> Path:
+    """Write every result file of a comparison to ``output``; returns the report path.
+    ``figure_format``: ``png`` (default), ``svg`` or ``pdf`` for every figure."""
+    fmt = check_format(figure_format)
     out = Path(output)
     ranking.to_csv(out / "ranking.csv")
     ranking.to_json(out / "ranking.json")
@@ -49,30 +49,68 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
     atomic_write(out / "parameters.csv", format_csv(
         ranking.parameter_rows(), ["combination", "parameter", "value", "stderr", "fitted"]))
     figs = out / "figures"
-    fig_names = {}
+    fig_names: dict[str, str] = {}
+    notes: list[str] = []
+    truth = None
+    if getattr(dataset, "synthetic", False) and getattr(dataset, "truth", None) is not None:
+        try:
+            truth = truth_curves(dataset, combination=combos.get(dataset.truth.combination))
+        except MusclebenchError as exc:
+            notes.append(f"The truth ({dataset.truth.combination}) could not be simulated "
+                         f"and is not drawn: {exc}")
+    curves_of: dict[str, list] = {}
     for row in ranking.rows:
         res = ranking.results[row["combination"]]
         if not res.ok:
             continue
-        curves = model_curves(dataset, combos[res.combination], res, ranking)
-        path = figs / f"{_fname(res.combination)}.png"
-        save(fit_figure(dataset, curves, f"{res.combination}  (RMSE {res.rmse:.4g} N)"), path)
+        try:
+            curves = dense_curves(dataset, combos[res.combination], ranking.settings, res)
+            curves_of[res.combination] = curves
+        except MusclebenchError as exc:
+            curves = [None] * len(dataset.trials)
+            notes.append(f"{res.combination}: the model curves could not be simulated: {exc}")
+        path = figs / f"{_fname(res.combination)}.{fmt}"
+        save(fit_figure(dataset, curves, f"{res.combination}  (RMSE {res.rmse:.4g} N)",
+                        truth=truth), path)
         fig_names[res.combination] = path.name
     keep = set(fig_names.values())
+    overlay = None
+    top = [r for r in ranking.rows if r["status"] == "ok"][:OVERLAY_TOP]
+    top = [r for r in top if r["combination"] in curves_of]  # those that could be drawn
+    if len(top) >= 2:
+        entries = [(r["combination"], overlay_label(r), curves_of[r["combination"]])
+                   for r in top]
+        save(overlay_figure(dataset, entries, truth=truth,
+                            title=f"The top {len(top)} combinations on {dataset.name}"),
+             figs / f"overlay.{fmt}")
+        overlay = f"overlay.{fmt}"
+        keep.add(overlay)
     if any(r["status"] == "ok" for r in ranking.rows):
-        save(ranking_figure(ranking.rows), figs / "ranking.png")
-        save(waterfall_figure([ranking.results[r["combination"]] for r in ranking.rows]),
-             figs / "waterfall.png")
-        keep.update(("ranking.png", "waterfall.png"))
-    for stale in figs.glob("*.png"):  # figures of an earlier run that this report does not show
-        if stale.name not in keep:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
+        for name, fig in (("ranking", ranking_figure(ranking.rows)),
+                          ("waterfall", waterfall_figure(
+                              [ranking.results[r["combination"]] for r in ranking.rows]))):
+            save(fig, figs / f"{name}.{fmt}")
+            keep.add(f"{name}.{fmt}")
+    for ext in FORMATS:  # figures of an earlier run that this report does not show
+        for stale in figs.glob(f"*.{ext}"):
+            if stale.name not in keep:
+                try:
+                    stale.unlink()
+                except OSError:
+                    pass
     report = out / "report.md"
-    atomic_write(report, render_markdown(ranking, dataset, fig_names))
+    atomic_write(report, render_markdown(ranking, dataset, fig_names, fmt, overlay=overlay,
+                                         top=[r["combination"] for r in top],
+                                         truth=truth is not None, notes=notes))
     return report
+
+
+def overlay_label(row) -> str:
+    """The overlay figure's legend entry of a ranking row: name and ΔAIC_eff (ΔAIC when the
+    corrected criterion is not available)."""
+    if row.get("delta_aic_eff") is not None:
+        return f"{row['combination']}  ΔAIC_eff = {row['delta_aic_eff']:.1f}"
+    return f"{row['combination']}  ΔAIC = {row['delta_aic']:.1f}"
 
 
 CV_COLUMNS = ("cv_rank", "combination", "cv_rmse_N", "folds", "failed_folds", "worst_fold",
@@ -106,7 +144,13 @@ def _f(v, fmt=".4g") -> str:
     return format(v, fmt) if isinstance(v, float) else str(v)
 
 
-def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
+def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: str = "png",
+                    overlay: Optional[str] = None, top: Sequence[str] = (), truth: bool = False,
+                    notes: Sequence[str] = ()) -> str:
+    """The text of ``report.md``: ``fig_names`` the figure file of each combination,
+    ``overlay`` the overlay figure's file of the ``top`` combinations (``None``: not drawn),
+    ``truth`` whether the figures show a synthetic dataset's truth, ``notes`` what could not
+    be drawn."""
     from ..comparison import OBJECTIVE
     from .files import provenance
 
@@ -178,12 +222,14 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
         lines += ["", "## Failed combinations", ""]
         lines += [f"- **{r['combination']}**: {r['message']}" for r in failed]
     if fig_names:
-        lines += ["", "![ranking](figures/ranking.png)", "",
+        lines += _figures_section(figure_format, overlay, top, truth, notes)
+        lines += ["", f"![ranking](figures/ranking.{figure_format})", "",
                   "Waterfall: the final SSE of every start relative to the fit's best. A start "
                   "converged when a restart from its end point (a fresh trust region) lowered the "
                   f"SSE by less than {STATIONARY_RTOL:g} of it; `abandoned`: ended a run far above "
                   "the best start and was not refined further; `budget`: still improving when its restarts ran "
-                  "out (not an optimum).", "", "![waterfall](figures/waterfall.png)", ""]
+                  "out (not an optimum).", "",
+                  f"![waterfall](figures/waterfall.{figure_format})", ""]
     lines += ["", "## Fitted parameters", ""]
     for r in ranking.rows:
         res = ranking.results[r["combination"]]
@@ -205,6 +251,34 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str]) -> str:
                 f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _figures_section(fmt: str, overlay: Optional[str], top: Sequence[str], truth: bool,
+                     notes: Sequence[str]) -> list[str]:
+    """The report's section on the figures: what each shows, and the overlay figure."""
+    from .curves import DENSE_POINTS, DENSE_STEP, ZOOM
+
+    lines = ["", "## Figures", "",
+             f"Figures are in `figures/` ({fmt}). Each combination's figure (below, under its "
+             "fitted parameters) shows, one row per trial, the data (grey dots) and the fitted "
+             f"model simulated on a dense grid (every {DENSE_STEP * 1e3:g} ms, at least "
+             f"{DENSE_POINTS} points per trial, with the sample and switching times) by the "
+             "same forward model and switching times as the fit, the residuals (model − data) "
+             f"below, and zooms from {ZOOM[0] * 1e3:g} ms before to {ZOOM[1] * 1e3:g} ms after "
+             "the trial's switching times of the fit, t_on (rise) and t_off (relaxation), where "
+             "the sub-models differ; dotted lines mark those switching times (fitted per "
+             "trial unless `--switching` is `shared` or `fixed`)."]
+    if truth:
+        lines[-1] += (" The dataset is synthetic: its truth (the generating combination at its "
+                      "recorded parameters and per-trial switching times) is drawn dashed, "
+                      "and the residual strip also shows model − truth.")
+    if overlay:
+        lines += ["", f"The top {len(top)} combinations ({', '.join(top)}) on the same data, "
+                  "the legend with their ΔAIC_eff; zoom windows around the best fit's "
+                  "switching times:", "", f"![top combinations](figures/{overlay})"]
+    if notes:
+        lines += [""] + [f"- {n}" for n in notes]
+    return lines
 
 
 def _subsets_section(result) -> list[str]:

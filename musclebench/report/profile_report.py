@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from ..profile_likelihood import ParameterProfile, ProfileResult
-from .figures import _plt, save
+from .figures import COLOURS, COLUMN_WIDTH, LINES, SERIES, pyplot, save
 from .files import atomic_write, format_csv, provenance, safe_filename, write_json
 
 POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
@@ -19,27 +19,27 @@ INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "
 
 def profile_figure(prof: ParameterProfile, combination: str):
     """Deviance D(θ) of one parameter, the χ²₁ 95 % threshold and the interval."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(4.6, 3.2))
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 2.5))
     ok = sorted((p for p in prof.points if p.status == "ok"), key=lambda p: p.value)
-    ax.plot([p.value for p in ok], [p.deviance for p in ok], "o-", ms=3, color="C0")
+    ax.plot([p.value for p in ok], [p.deviance for p in ok], "o-", ms=3, color=SERIES[0])
     failed = [p.value for p in prof.points if p.status != "ok"]
     if failed:
-        ax.plot(failed, [prof.threshold] * len(failed), "x", color="C3", label="fit failed")
-    ax.axhline(prof.threshold, color="k", lw=0.7, ls="--", label=f"bound {prof.threshold:.3g}")
-    ax.axvline(prof.estimate, color="0.5", lw=0.7)
+        ax.plot(failed, [prof.threshold] * len(failed), "x", color=SERIES[1], label="fit failed")
+    ax.axhline(prof.threshold, color=COLOURS["zero"], lw=LINES["guide"], ls="--",
+               label=f"bound {prof.threshold:.3g}")
+    ax.axvline(prof.estimate, color=COLOURS["switch"], lw=LINES["guide"])
     lo, hi = prof.interval
     for end in (lo, hi):
         if end is not None:
-            ax.axvline(end, color="C2", lw=0.8)
+            ax.axvline(end, color=SERIES[2], lw=LINES["guide"])
     for b in (prof.lower_bound, prof.upper_bound):
         if math.isfinite(b) and ok and ok[0].value <= b <= ok[-1].value:
-            ax.axvline(b, color="C3", lw=0.6, ls=":")
-    ax.set_xlabel(prof.parameter, fontsize=8)
-    ax.set_ylabel("N_eff ln(SSE/SSE_min)", fontsize=8)
-    ax.set_title(f"{combination}: {prof.parameter} ({prof.kind})", fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.legend(fontsize=7)
+            ax.axvline(b, color=SERIES[1], lw=LINES["guide"], ls=":")
+    ax.set_xlabel(prof.parameter)
+    ax.set_ylabel("N_eff ln(SSE/SSE_min)")
+    ax.set_title(f"{combination}: {prof.parameter} ({prof.kind})")
+    ax.legend()
     fig.tight_layout()
     return fig
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..recovery import RecoveryResult
-from .figures import _plt, save
+from .figures import pyplot, save
 from .files import atomic_write, format_csv, provenance, write_json
 
 
@@ -19,21 +19,21 @@ def confusion_rows(result: RecoveryResult) -> list[dict[str, Any]]:
 
 def confusion_figure(result: RecoveryResult):
     """The confusion matrix: fraction of each generator's replicates won by each combination."""
-    plt = _plt()
+    plt = pyplot()
     m = result.matrix().astype(float)
     frac = m / m.sum(axis=1, keepdims=True).clip(min=1)
     n_g, n_c = m.shape
     fig, ax = plt.subplots(figsize=(1.0 + 0.55 * n_c, 1.2 + 0.4 * n_g))
     im = ax.imshow(frac, vmin=0, vmax=1, cmap="Blues")
-    ax.set_xticks(range(n_c), result.combinations, rotation=60, ha="right", fontsize=7)
-    ax.set_yticks(range(n_g), result.generators, fontsize=7)
+    ax.set_xticks(range(n_c), result.combinations, rotation=60, ha="right")
+    ax.set_yticks(range(n_g), result.generators)
     for i in range(n_g):
         for j in range(n_c):
             if m[i, j]:
                 ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center", fontsize=7,
                         color="white" if frac[i, j] > 0.5 else "black")
-    ax.set_xlabel("winner (corrected AIC)", fontsize=8)
-    ax.set_ylabel("generating combination", fontsize=8)
+    ax.set_xlabel("winner (corrected AIC)")
+    ax.set_ylabel("generating combination")
     fig.colorbar(im, ax=ax, fraction=0.04, label="fraction of replicates")
     fig.tight_layout()
     return fig

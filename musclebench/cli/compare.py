@@ -28,6 +28,9 @@ def register(sub) -> None:
                         "fitting: greedy backward or forward selection by AIC_eff, the others "
                         "held at preset values (docs/analyses.md)")
     p.add_argument("--output", metavar="DIR", help="write ranking, parameters, figures and report")
+    p.add_argument("--figure-format", choices=("png", "svg", "pdf"), default="png",
+                   help="format of the figures written with --output (default png; svg and "
+                        "pdf are vector graphics)")
     p.add_argument("--resume", action="store_true", help="reuse finished fits saved in --output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
     p.set_defaults(func=run)
@@ -82,7 +85,8 @@ def run(args) -> int:
     if args.output:
         from ..report.compare_report import write_compare_outputs
 
-        report = write_compare_outputs(ranking, dataset, {c.name: c for c in combos}, args.output)
+        report = write_compare_outputs(ranking, dataset, {c.name: c for c in combos}, args.output,
+                                       figure_format=args.figure_format)
         info(f"musclebench: wrote {report.parent}/ (report: {report})")
     if args.format == "json":
         emit(ranking.to_json())

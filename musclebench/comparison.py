@@ -22,6 +22,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from . import __version__
+from .data.model_checks import require_consistent
 from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .progress import resolve as resolve_progress
@@ -437,6 +438,8 @@ def compare(
     )
     if not combos:
         raise FitError("no combination to fit")
+    # where the dataset meets the sub-models: its parameter names, preset and scale
+    require_consistent(dataset, registry, combos)
     if fit:
         known = set().union(*(c.specs() for c in combos))
         known |= switch_names(dataset, switching)

@@ -17,6 +17,7 @@ from .errors import IllPosedStateError, ProtocolError, SimulationError
 from .kernel import status as st
 from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
+from .protocol import Protocol
 
 #: Default integration tolerances (chosen with benchmarks/bench_simulate.py: ``max |ΔF|`` ≪ 1e-4 N).
 RTOL = 2e-8
@@ -30,38 +31,6 @@ MAX_STEPS = 5_000
 #: Output rows of the kernel, in order; activation states beyond the first follow as
 #: ``state2``, ``state3``, ...
 COLUMNS = ("F_MTC", "l_CE", "v_CE", "q", "F_CE", "F_PEE", "F_SEE", "F_SDE", "state")
-
-
-@dataclass(frozen=True)
-class Protocol:
-    """Stimulation protocol of an ICE: σ = 1 for t_on ≤ t < t_off, 0 otherwise, until t_end [s]."""
-
-    t_on: float = 0.1
-    t_off: float = 1.1
-    t_end: float = 1.5
-
-    def __post_init__(self) -> None:
-        for name in ("t_on", "t_off", "t_end"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ProtocolError(f"protocol {name} = {v!r} is not a finite number")
-        if self.t_on < 0:
-            raise ProtocolError(f"protocol t_on = {self.t_on} s is negative")
-        if self.t_off < self.t_on:
-            raise ProtocolError(
-                f"protocol t_off = {self.t_off} s is before t_on = {self.t_on} s"
-            )
-        if self.t_end < self.t_off:
-            raise ProtocolError(
-                f"protocol t_end = {self.t_end} s is before t_off = {self.t_off} s"
-            )
-
-    def times(self, dt: float) -> np.ndarray:
-        """Uniform sample times 0, dt, …, t_end."""
-        if not (math.isfinite(dt) and dt > 0):
-            raise ProtocolError(f"dt = {dt} must be a positive number of seconds")
-        n = int(math.floor(self.t_end / dt + 1e-9)) + 1
-        return np.arange(n) * dt
 
 
 @dataclass(frozen=True)

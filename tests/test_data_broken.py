@@ -14,6 +14,7 @@ import pytest
 
 from musclebench.cli import main
 from musclebench.data import Trial, load_dataset, write_dataset
+from musclebench.data.model_checks import load_checked
 from musclebench.errors import DatasetError
 
 
@@ -155,10 +156,18 @@ def test_base_is_valid(corpus):
     assert len(load_dataset(corpus["base"]).trials) == 2
 
 
+#: Problems that need the registered sub-models: found where a dataset meets them (compare,
+#: ``datasets check``: :func:`load_checked`), not by :func:`load_dataset`, which needs none.
+MODEL_CASES = {"unknown-parameter", "unqualified-parameter", "parameter-out-of-bounds",
+               "unknown-preset"}
+
+
 @pytest.mark.parametrize("case", sorted(EXPECTED))
 def test_broken_dataset_message(corpus, case):
+    if case in MODEL_CASES:
+        load_dataset(corpus[case])  # the format is fine
     with pytest.raises(DatasetError) as exc:
-        load_dataset(corpus[case])
+        load_checked(corpus[case])
     text = str(exc.value)
     for fragment in EXPECTED[case]:
         assert fragment in text, f"{case}: {fragment!r} not in:\n{text}"
@@ -186,7 +195,7 @@ def test_every_problem_reported_at_once(tmp_path):
     lines[20] = "b,0.0523,-1.0,2.0"  # line 21: negative and decreasing time
     (base / "trials.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
     with pytest.raises(DatasetError) as exc:
-        load_dataset(base)
+        load_checked(base)
     text = str(exc.value)
     for fragment in ("units.force", "unknown parameter 'ce.nope'",
                      "missing required field 'citation'", "trials.csv line 5: force 'x'",
@@ -223,3 +232,24 @@ def test_check_cli_subprocess(corpus):
     assert bad.returncode == 2
     assert "Traceback" not in bad.stderr
     assert "trials.csv line 6: force is 'nan'" in bad.stderr
+
+
+def test_loading_a_dataset_needs_no_plugins_nor_the_simulator():
+    """Layering: reading and validating the format imports neither the registry (plugins)
+    nor the compiled simulator (numba) nor the fitter."""
+    code = ("import sys, musclebench as mb; mb.load_dataset('datasets/piglet'); "
+            "print(sorted(m for m in ('musclebench.registry', 'musclebench.kernel', 'numba', "
+            "'lmfit', 'scipy', 'musclebench_plugins') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1], check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_compare_checks_the_dataset_against_the_sub_models(corpus):
+    """A name no sub-model has is refused before any fit, naming the field."""
+    import musclebench as mb
+
+    ds = load_dataset(corpus["unknown-parameter"])
+    with pytest.raises(DatasetError, match="field 'fixed_parameters': unknown parameter 'ce.Fmax'"):
+        mb.compare(ds, activation=["zajac"], eccentric=["haeufle2014"], series=["haeufle2014"],
+                   starts=1)

@@ -3,6 +3,8 @@ import json
 
 import pytest
 
+from musclebench.data.model_checks import load_checked
+
 import musclebench as mb
 from musclebench.cli import main
 from musclebench.data.dataset import write_dataset
@@ -45,14 +47,23 @@ def test_dataset_fit_bounds_round_trip_and_validation(small, tmp_path):
     p = FitProblem(again, mb.combination(*COMB), bounds={"ce.A_rel0": (0.06, 0.4)})
     assert (p.lower[i], p.upper[i]) == (0.06, 0.4)
     assert ds.fit_bounds == again.fit_bounds
-    for bad, msg in (({"ce.A_rel0": [0.5, 0.05]}, "lower < upper"),
-                     ({"ce.A_rel0": [0.001, 0.5]}, "is not within its bounds"),
-                     ({"ce.nope": [0.1, 0.2]}, "unknown parameter 'ce.nope'")):
+    # a malformed range is a format error: nothing is written
+    meta["fit_bounds"] = {"ce.A_rel0": [0.5, 0.05]}
+    with pytest.raises(DatasetError, match="fit_bounds") as info:
+        write_dataset((meta, small.trials), tmp_path / "bad")
+    assert "lower < upper" in str(info.value)
+    assert not (tmp_path / "bad").exists()
+    # names and bounds are the sub-models' business: checked where the dataset meets them
+    for k, (bad, msg) in enumerate(((({"ce.A_rel0": [0.001, 0.5]}), "is not within its bounds"),
+                                    ({"ce.nope": [0.1, 0.2]}, "unknown parameter 'ce.nope'"))):
         meta["fit_bounds"] = bad
+        written = write_dataset((meta, small.trials), tmp_path / f"model{k}")
         with pytest.raises(DatasetError, match="fit_bounds") as info:
-            write_dataset((meta, small.trials), tmp_path / "bad")
+            load_checked(tmp_path / f"model{k}")
         assert msg in str(info.value)
-        assert not (tmp_path / "bad").exists()
+        with pytest.raises(DatasetError, match=msg):
+            mb.compare(written, activation=["hatze"], eccentric=["haeufle2014"],
+                       series=["haeufle2014"], starts=1)
 
 
 def test_compare_records_the_ranges_and_rejects_bad_ones(small, tmp_path, capsys):

@@ -191,11 +191,12 @@ def _new(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from ..data.dataset import load_dataset
+    from ..data.model_checks import load_checked
     from ..data.summary import summary_line
-
-    ds = load_dataset(args.path)  # DatasetError lists every problem; main() exits 2
     from ..report.files import printable
+
+    ds = load_checked(args.path)  # the format and the sub-models: DatasetError lists every
+    # problem; main() exits 2
 
     emit(printable(summary_line(ds)) + "\n")
     for tid, note in ds.metadata.notes.items():

@@ -135,7 +135,7 @@ class Dataset:
     @property
     def protocol(self):
         """The nominal protocol as a :class:`musclebench.simulate.Protocol`."""
-        from ..simulate import Protocol
+        from ..protocol import Protocol
 
         p = self.metadata.protocol
         return Protocol(t_on=p.t_on, t_off=p.t_off, t_end=p.t_end)
@@ -143,7 +143,7 @@ class Dataset:
     def trial_protocol(self, trial_id: str):
         """The nominal protocol of one trial (:class:`musclebench.simulate.Protocol`): its
         ``[trial_protocols]`` entry over the dataset's ``[protocol]``."""
-        from ..simulate import Protocol
+        from ..protocol import Protocol
 
         p = self.metadata.trial_protocol(trial_id)
         return Protocol(t_on=p.t_on, t_off=p.t_off, t_end=p.t_end)

@@ -2,7 +2,8 @@
 
 :func:`check_plausibility` returns ``(errors, warnings)``:
 
-errors (the dataset is refused; :func:`musclebench.data.load_dataset` raises)
+errors (the dataset is refused: :func:`musclebench.data.load_dataset` raises for those that
+need no model, :func:`musclebench.data.model_checks.check_dataset` reports the others)
     - the robust peak force is above :data:`FORCE_ERROR_FACTOR` x F_max when F_max is held
       fixed by the dataset, or above :data:`FORCE_ERROR_FACTOR_PRESET` x F_max when F_max is
       only the preset's start value (forces in mN?);
@@ -46,16 +47,16 @@ MAX_STIMULATION = 60.0
 SPIKE_FACTOR = 3.0
 
 
-def _model(meta):
+def reference_model(meta, registry=None):
     """(combination, parameters) of the reference model for this metadata, or None."""
     try:
-        from .. import combination
-        from .literature import REFERENCE_COMBINATION as DEFAULT_COMBINATION
+        from ..registry import combination
+        from .literature import REFERENCE_COMBINATION
 
-        names = DEFAULT_COMBINATION
+        names = REFERENCE_COMBINATION
         if meta.truth is not None and meta.truth.combination.count("/") == 2:
             names = tuple(meta.truth.combination.split("/"))
-        comb = combination(*names)
+        comb = combination(*names, registry=registry)
         fixed = {k: v for k, v in meta.fixed_parameters.items() if k in comb.specs()}
         return comb, comb.parameters(meta.preset, fixed)
     except Exception:  # noqa: BLE001 - unknown preset etc. are reported elsewhere
@@ -126,8 +127,12 @@ def length_problem(comb, params, l_mtc: float) -> tuple[Optional[str], Optional[
     return None, None
 
 
-def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
-    """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``."""
+def check_plausibility(meta, trials: Sequence, model=None) -> tuple[list[str], list[str]]:
+    """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``.
+
+    ``model``: ``(combination, parameters)`` of the reference model (:func:`reference_model`);
+    without it (when a dataset is loaded) the force scale is checked only against an F_max the
+    dataset holds fixed, and the lengths not at all."""
     errors: list[str] = []
     warns: list[str] = []
     for field, p in [("protocol", meta.protocol)] + [
@@ -136,8 +141,9 @@ def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
             errors.append(f"dataset.toml field '{field}': stimulation from {p.t_on:g} to "
                           f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
                           "protocol and times must be in seconds (are they in ms?)")
-    model = _model(meta)
     fmax = model[1].ce.F_max if model else meta.fixed_parameters.get("ce.F_max")
+    if fmax is not None and not fmax > 0:
+        fmax = None  # an impossible F_max is reported by the name checks (out of bounds)
     fixed = "ce.F_max" in meta.fixed_parameters
     limit = FORCE_ERROR_FACTOR if fixed else FORCE_ERROR_FACTOR_PRESET
     warn_at = FORCE_WARN_FACTOR if fixed else FORCE_WARN_FACTOR_PRESET

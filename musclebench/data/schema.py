@@ -6,8 +6,10 @@ A dataset is a directory holding two plain-text files (see ``docs/datasets.md``)
 - ``trials.csv``: long format, header exactly ``trial,l_mtc,time,force`` in m, s, N.
 
 Both files are readable with the Python standard library alone (``tomllib``, ``csv``); this
-module adds the checks musclebench needs before fitting: units, protocol, preset and the
-qualified parameter names of ``fixed_parameters`` and ``[truth]``.
+module adds the checks of the format itself: types, units, protocols, switching times. What
+needs the registered sub-models (parameter names and bounds, the preset, ``truth.combination``,
+lengths and forces against the model) is checked where a dataset meets them:
+:mod:`musclebench.data.model_checks`.
 """
 from __future__ import annotations
 
@@ -218,7 +220,7 @@ def _num(x: Any) -> bool:
 def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
     """Checks beyond types, run on whatever parts of the raw metadata are well-formed."""
     from ..errors import MusclebenchError
-    from ..simulate import Protocol
+    from ..protocol import Protocol
 
     problems: list[str] = []
     p = raw.get("protocol")
@@ -240,53 +242,7 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
                         Protocol(*(float(merged[k]) for k in ("t_on", "t_off", "t_end")))
                     except MusclebenchError as exc:
                         problems.append(f"{where} field 'trial_protocols.{tid}': {exc}")
-    known = known_parameters()
     truth = raw.get("truth") if isinstance(raw.get("truth"), Mapping) else {}
-    for field, values in (("fixed_parameters", raw.get("fixed_parameters")),
-                          ("truth.parameters", truth.get("parameters"))):
-        if not isinstance(values, Mapping):
-            continue
-        for name, v in values.items():
-            if name not in known:
-                problems.append(
-                    f"{where} field '{field}': unknown parameter {name!r} (qualified names like "
-                    f"'ce.F_max', 'series.l_SEE0'; known: {', '.join(sorted(known))})"
-                )
-            elif _num(v) and not any(lo <= v <= hi for lo, hi in known[name]):
-                lo, hi = known[name][0]
-                problems.append(f"{where} field '{field}': {name} = {v!r} is outside its bounds "
-                                f"[{lo:g}, {hi:g}]")
-    ranges = raw.get("fit_bounds")
-    if isinstance(ranges, Mapping):
-        for name, v in ranges.items():
-            if name not in known:
-                problems.append(f"{where} field 'fit_bounds': unknown parameter {name!r}")
-            elif (isinstance(v, (list, tuple)) and len(v) == 2 and all(_num(x) for x in v)
-                  and not any(lo <= v[0] < v[1] <= hi for lo, hi in known[name])):
-                lo, hi = known[name][0]
-                problems.append(f"{where} field 'fit_bounds': {name} = [{v[0]:g}, {v[1]:g}] "
-                                f"is not within its bounds [{lo:g}, {hi:g}]")
-    preset = raw.get("preset")
-    if isinstance(preset, str):
-        from ..registry import get_registry
-
-        presets = get_registry().presets
-        if preset not in presets:
-            problems.append(f"{where} field 'preset': no registered parameter preset "
-                            f"{preset!r} (available: {', '.join(sorted(presets)) or 'none'})")
-    comb = truth.get("combination")
-    if isinstance(comb, str):
-        parts = comb.split("/")
-        if len(parts) != 3:
-            problems.append(f"{where} field 'truth.combination': {comb!r} is not "
-                            "'activation/eccentric/series'")
-        else:
-            from .. import combination
-
-            try:
-                combination(*parts)
-            except MusclebenchError as exc:
-                problems.append(f"{where} field 'truth.combination': {exc}")
     switching = truth.get("switching")
     if isinstance(switching, Mapping):
         for tid, sw in switching.items():
@@ -296,22 +252,3 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
                 problems.append(f"{where} field 'truth.switching.{tid}': t_on = {sw['t_on']}, "
                                 f"t_off = {sw['t_off']} is not 0 <= t_on <= t_off <= t_end")
     return problems
-
-
-_KNOWN: Optional[dict[str, list[tuple[float, float]]]] = None
-
-
-def known_parameters(refresh: bool = False) -> dict[str, list[tuple[float, float]]]:
-    """Qualified names of every parameter of every registered combination → bounds seen."""
-    global _KNOWN
-    if _KNOWN is None or refresh:
-        from .. import combinations
-
-        out: dict[str, list[tuple[float, float]]] = {}
-        for comb in combinations():
-            for name, sp in comb.specs().items():
-                b = (sp.lower, sp.upper)
-                if b not in out.setdefault(name, []):
-                    out[name].append(b)
-        _KNOWN = out
-    return _KNOWN

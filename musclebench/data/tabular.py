@@ -48,6 +48,7 @@ from .. import __version__
 from ..errors import DatasetError, DatasetWarning
 from .dataset import PathLike, Trial, read_input, write_dataset
 from .importers import ImportReport
+from .model_checks import require_consistent
 from .schema import CSV_NAME, TOML_NAME, metadata_problems
 
 try:
@@ -1018,6 +1019,7 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
             warnings.simplefilter("always", DatasetWarning)
             try:
                 ds = write_dataset((meta, trials), tmp)
+                require_consistent(ds, path=out)  # names, preset, forces against the model
             except DatasetError as exc:
                 raise DatasetError([_with_origin(p, origin) for p in exc.problems],
                                    out) from None

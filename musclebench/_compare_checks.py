@@ -161,7 +161,7 @@ def check_foreign(out: Path, dataset, dataset_hash: str, resume: bool) -> None:
             break
     if owner is None or owner.get("sha256") == dataset_hash:
         return
-    from .report.files import printable
+    from .files import printable
 
     other = printable(owner.get("name") or "?")
     if resume:

@@ -32,7 +32,8 @@ from .fit.optimise import FitResult, extend_fit, fit_problem
 from .fit.problem import FitProblem
 from .model.combination import Combination
 from .registry import combinations
-from .report.files import atomic_write, dumps, provenance, write_json
+from .files import atomic_write, dumps, write_json
+from .provenance import provenance
 from .verdict import Verdict, verdict
 from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
 
@@ -237,7 +238,7 @@ class Ranking:
         return text
 
     def to_csv(self, path=None) -> str:
-        from .report.files import format_csv
+        from .files import format_csv
 
         text = format_csv(self.rows, ROW_COLUMNS)
         if path is not None:

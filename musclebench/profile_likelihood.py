@@ -44,7 +44,7 @@ from .errors import FitError, MusclebenchError
 from .executors import counting, run_tasks
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .report.files import safe_filename, write_json
+from .files import safe_filename, write_json
 
 __all__ = ["THRESHOLD_95", "threshold", "ProfilePoint", "ParameterProfile", "ProfileResult",
            "profile_parameter", "profile"]

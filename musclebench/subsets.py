@@ -56,7 +56,7 @@ from .executors import counting, run_tasks
 from .fit import criteria
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .report.files import safe_filename, write_json
+from .files import safe_filename, write_json
 
 __all__ = ["DIRECTIONS", "Candidate", "Step", "SubsetSelection", "SubsetsResult",
            "select_subset", "select_subsets"]

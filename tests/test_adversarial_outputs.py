@@ -20,7 +20,7 @@ import pytest
 import musclebench as mb
 import musclebench.comparison as comparison
 from musclebench.cli import main
-from musclebench.report.files import LOCK_NAME, OutputLock, atomic_write
+from musclebench.files import LOCK_NAME, OutputLock, atomic_write
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN_DIR = Path(__file__).resolve().parent / "adversarial_plugin"
@@ -109,7 +109,7 @@ def test_simulate_output_existing_non_regular(tmp_path, capsys):
 
 # -- write errors ------------------------------------------------------------------------------
 def test_disk_full_is_one_message(tmp_path, capsys, monkeypatch):
-    import musclebench.report.files as files
+    import musclebench.files as files
 
     def full(fd):
         raise OSError(errno.ENOSPC, "No space left on device")

@@ -13,7 +13,7 @@ from musclebench.data.dataset import Dataset, Trial
 from musclebench.data.synthetic import piglet_synthetic
 from musclebench.errors import MusclebenchError
 from musclebench.fit.optimise import FitResult
-from musclebench.report.files import dumps
+from musclebench.files import dumps
 
 
 @pytest.fixture(scope="module")

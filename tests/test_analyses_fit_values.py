@@ -7,7 +7,7 @@ from musclebench.analyses import load_fit_values
 from musclebench.comparison import CompareSettings, Ranking
 from musclebench.errors import MusclebenchError, ParameterError
 from musclebench.fit.optimise import FitResult
-from musclebench.report.files import dumps
+from musclebench.files import dumps
 
 HATZE = "hatze/haeufle2014/haeufle2014"
 ZAJAC = "zajac/haeufle2014/haeufle2014"

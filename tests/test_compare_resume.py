@@ -125,7 +125,7 @@ def test_changed_settings_or_corrupt_file_are_not_reused(small, tmp_path, monkey
 def test_interrupt_during_a_write_leaves_no_partial_file(small, tmp_path, monkeypatch):
     """KeyboardInterrupt while the fit file is being written (after the temporary file got its
     bytes, before the rename): neither a .tmp leftover nor a truncated fits/*.json."""
-    import musclebench.report.files as files
+    import musclebench.files as files
 
     out = tmp_path / "out"
 

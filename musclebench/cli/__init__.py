@@ -66,7 +66,7 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised in a subprocess 
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    from ..report.files import printable
+    from ..files import printable
 
     print(f"musclebench: warning: {printable(message)}", file=sys.stderr)
 
@@ -99,12 +99,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         check(args)  # every option, before any work (UsageError: exit 2)
         lock_dir = output_lock_dir(args)
         if lock_dir is not None:
-            from ..report.files import OutputLock
+            from ..files import OutputLock
 
             lock = OutputLock(lock_dir).acquire()
         return int(args.func(args) or 0)
     except MusclebenchError as exc:
-        from ..report.files import printable
+        from ..files import printable
 
         msg = "\n".join(printable(line) for line in str(exc).split("\n"))
         print(f"musclebench: error: {msg}", file=sys.stderr)

@@ -145,7 +145,8 @@ def write_outputs(outdir: Optional[str], stem: str, payload: dict, rows: Sequenc
     if not outdir:
         return []
     from ..cli._common import format_csv
-    from ..report.files import atomic_write, provenance, write_json
+    from ..files import atomic_write, write_json
+    from ..provenance import provenance
 
     out = Path(outdir)
     if out.exists() and not out.is_dir():

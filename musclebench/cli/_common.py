@@ -11,7 +11,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from ..errors import ParameterError
 from ..parameters import as_float
-from ..report.files import format_csv  # noqa: F401 - the CLI's CSV is the library's
+from ..files import format_csv  # noqa: F401 - the CLI's CSV is the library's
 
 
 def add_format(parser, choices: Sequence[str] = ("table", "json", "csv"), default: str = "table"):
@@ -120,7 +120,7 @@ class Progress:
     def __call__(self, done: int, total: int, res) -> None:
         if _QUIET:
             return
-        from ..report.files import printable
+        from ..files import printable
 
         label = printable(self.label(res))
         if self.tty:

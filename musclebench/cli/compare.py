@@ -40,7 +40,7 @@ def run(args) -> int:
     from ..comparison import ROW_COLUMNS, compare
     from ..data.dataset import load_dataset
     from ..registry import get_registry
-    from ..report.files import printable
+    from ..files import printable
 
     if args.resume and not args.output:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")

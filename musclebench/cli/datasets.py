@@ -142,7 +142,7 @@ def _new(args: argparse.Namespace) -> int:
     from ..data.tabular import TableOptions, merge_metadata, new_dataset, read_metadata, \
         write_template
     from ..errors import DatasetError
-    from ..report.files import printable
+    from ..files import printable
     from ._common import parse_assignments
 
     if args.template:
@@ -193,7 +193,7 @@ def _new(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from ..data.model_checks import load_checked
     from ..data.summary import summary_line
-    from ..report.files import printable
+    from ..files import printable
 
     ds = load_checked(args.path)  # the format and the sub-models: DatasetError lists every
     # problem; main() exits 2
@@ -241,7 +241,7 @@ def _plot(args: argparse.Namespace) -> int:
     from ..data.plot import save_plot
 
     ds = load_dataset(args.path)
-    from ..report.files import printable, safe_filename
+    from ..files import printable, safe_filename
 
     out = Path(args.output) if args.output else Path(f"{safe_filename(ds.name)}.png")
     save_plot(ds, out, overlay=args.overlay, trials=args.trials)

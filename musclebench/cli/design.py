@@ -83,7 +83,7 @@ def run(args) -> int:
                        {"design": res.figure()} if args.output else {}, _cli.settings_of(args))
     if args.format == "json":
         import json
-        from ..report.files import _json_default
+        from ..files import _json_default
         emit(json.dumps(res.to_dict(args.top), indent=2, default=_json_default) + "\n")
         return 0
     emit_rows(rows, args.format, ("design", "expected_se", "se_ratio", "protocols"))

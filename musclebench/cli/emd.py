@@ -62,7 +62,7 @@ def run(args) -> int:
                        {"emd": emd_figure(res)} if args.output else {}, _cli.settings_of(args))
     if args.format == "json":
         import json
-        from ..report.files import _json_default
+        from ..files import _json_default
         emit(json.dumps(res.to_dict(), indent=2, default=_json_default) + "\n")
         return 0
     emit_rows(rows, args.format, COLUMNS)

@@ -56,7 +56,7 @@ def run(args) -> int:
     from ..registry import combination
     from ..profile_likelihood import profile
     from ..registry import get_registry
-    from ..report.files import dumps, printable
+    from ..files import dumps, printable
 
     names = args.combination.split("/")
     if len(names) != 3 or not all(names):

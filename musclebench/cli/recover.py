@@ -46,7 +46,7 @@ def run(args) -> int:
     from ..data.dataset import load_dataset
     from ..recovery import recover
     from ..registry import get_registry
-    from ..report.files import dumps, printable
+    from ..files import dumps, printable
 
     dataset = load_dataset(args.path)
     combos = selected_combinations(args, get_registry())
@@ -73,7 +73,7 @@ def run(args) -> int:
         emit(dumps(result.to_dict()))
     elif args.format == "csv":
         from ..report.recovery_report import confusion_rows
-        from ..report.files import format_csv
+        from ..files import format_csv
 
         emit(format_csv(confusion_rows(result)))
     else:

@@ -71,7 +71,7 @@ def run(args) -> int:
         else ("combination",) + COLUMNS
     if args.format == "json":
         import json
-        from ..report.files import _json_default
+        from ..files import _json_default
         emit(json.dumps({"results": [r.to_dict(time_courses=False) for r in payloads]},
                         indent=2, default=_json_default) + "\n")
     else:

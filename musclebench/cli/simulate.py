@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     """Build the combination and parameters, simulate, write the columns."""
     from ..registry import combination
     from ..registry import get_registry
-    from ..report.files import atomic_write
+    from ..files import atomic_write
     from ..simulate import Protocol, simulate_ice
 
     reg = get_registry()

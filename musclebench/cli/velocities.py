@@ -63,7 +63,7 @@ def run(args) -> int:
                            {stem: res.figure()} if args.output else {}, _cli.settings_of(args))
     if args.format == "json":
         import json
-        from ..report.files import _json_default
+        from ..files import _json_default
         emit(json.dumps({"results": [r.to_dict() for r in results]}, indent=2,
                         default=_json_default) + "\n")
         return 0

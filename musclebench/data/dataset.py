@@ -301,7 +301,7 @@ def _bad_chars(text: str) -> bool:
 
 def _name_problems(meta: Optional[DatasetMetadata], ids: Sequence[str]) -> list[str]:
     """Names that would be unsafe on a terminal, or trial ids that collide as parameter names."""
-    from ..report.files import printable
+    from ..files import printable
 
     problems = []
     if meta is not None and _bad_chars(meta.name):
@@ -458,7 +458,7 @@ def write_dataset(dataset: Union[Dataset, tuple[Union[DatasetMetadata, Mapping[s
     DatasetError
         If the content would not validate; nothing is written then.
     """
-    from ..report.files import atomic_write
+    from ..files import atomic_write
 
     if isinstance(dataset, Dataset):
         meta, trials = dataset.metadata, dataset.trials

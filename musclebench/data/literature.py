@@ -38,7 +38,7 @@ GUENTHER2007_CITATION = (
 def fixed_parameters(preset: str = "piglet", combination: str = "/".join(REFERENCE_COMBINATION)
                      ) -> dict[str, float]:
     """Values of :data:`LITERATURE_PARAMETERS` in a registered preset."""
-    from .. import combination as _combination
+    from ..registry import combination as _combination
 
     flat = _combination(*combination.split("/")).parameters(preset).flat()
     return {name: flat[name] for name in LITERATURE_PARAMETERS}

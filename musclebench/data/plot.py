@@ -77,7 +77,7 @@ def plot_dataset(dataset: Dataset, overlay: bool = False, trials: Optional[Seque
 def save_plot(dataset: Dataset, output: PathLike, overlay: bool = False,
               trials: Optional[Sequence[str]] = None) -> Path:
     """Plot and write atomically to ``output`` (format from the suffix: .png, .svg or .pdf)."""
-    from ..report.files import atomic_write
+    from ..files import atomic_write
 
     out = Path(output)
     fmt = out.suffix.lower().lstrip(".")

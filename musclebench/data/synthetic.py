@@ -83,7 +83,7 @@ def synthetic_dataset(
     Dataset
         In memory (``path`` None); write it with :func:`musclebench.data.write_dataset`.
     """
-    from .. import combination as _combination
+    from ..registry import combination as _combination
     from ..simulate import Protocol, simulate_ice
 
     comb = _combination(*combination.split("/"))

@@ -806,7 +806,7 @@ def write_template(path: PathLike, overwrite: bool = False) -> Path:
     DatasetError
         If ``path`` exists and ``overwrite`` is false, or is a directory.
     """
-    from ..report.files import atomic_write
+    from ..files import atomic_write
 
     p = Path(path)
     if p.is_dir():
@@ -1012,7 +1012,7 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
     try:
         parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.new-"))
-        from ..report.files import current_umask
+        from ..files import current_umask
 
         os.chmod(tmp, 0o777 & ~current_umask())
         with warnings.catch_warnings(record=True) as caught:

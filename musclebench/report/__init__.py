@@ -1,1 +1,1 @@
-"""Output: atomic file writing, tables, figures and reports."""
+"""Output of the analyses: figures, model curves and the report files of compare, profile and recover."""

@@ -21,7 +21,7 @@ from ..model.combination import Combination
 from .curves import dense_curves, truth_curves
 from .figures import (FORMATS, check_format, fit_figure, overlay_figure, ranking_figure, save,
                       waterfall_figure)
-from .files import atomic_write, format_csv
+from ..files import atomic_write, format_csv
 
 
 def _fname(name: str) -> str:
@@ -152,7 +152,7 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
     ``truth`` whether the figures show a synthetic dataset's truth, ``notes`` what could not
     be drawn."""
     from ..comparison import OBJECTIVE
-    from .files import provenance
+    from ..provenance import provenance
 
     prov = provenance(ranking.settings.to_dict())
     lines = [f"# musclebench comparison: {dataset.name}", ""]

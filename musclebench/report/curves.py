@@ -130,7 +130,7 @@ def truth_curves(dataset, registry=None, step: float = DENSE_STEP,
     truth = getattr(dataset, "truth", None)
     if truth is None or not getattr(dataset, "synthetic", False):
         return None
-    from .. import combination as _combination
+    from ..registry import combination as _combination
 
     comb = combination
     if comb is None or comb.name != truth.combination:

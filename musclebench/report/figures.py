@@ -342,7 +342,7 @@ def save(fig, path) -> None:
     close it. Vector formats keep their text as text and carry no time stamp."""
     import io
 
-    from .files import atomic_write
+    from ..files import atomic_write
 
     plt = pyplot()
     buf = io.BytesIO()

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from ..profile_likelihood import ParameterProfile, ProfileResult
 from .figures import COLOURS, COLUMN_WIDTH, LINES, SERIES, pyplot, save
-from .files import atomic_write, format_csv, provenance, safe_filename, write_json
+from ..files import atomic_write, format_csv, safe_filename, write_json
+from ..provenance import provenance
 
 POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
 INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "kind",

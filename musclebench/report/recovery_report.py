@@ -8,7 +8,8 @@ from typing import Any
 
 from ..recovery import RecoveryResult
 from .figures import pyplot, save
-from .files import atomic_write, format_csv, provenance, write_json
+from ..files import atomic_write, format_csv, write_json
+from ..provenance import provenance
 
 
 def confusion_rows(result: RecoveryResult) -> list[dict[str, Any]]:

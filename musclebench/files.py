@@ -1,4 +1,4 @@
-"""Atomic file output and result provenance.
+"""File output below every layer: atomic writes, strict JSON, CSV, printable names, locks.
 
 Everything musclebench writes goes through :func:`atomic_write`: the content is written to a
 temporary file in the same directory and renamed into place, so an interrupted run never leaves
@@ -12,7 +12,6 @@ import hashlib
 import io
 import json
 import os
-import platform
 import re
 import socket
 import tempfile
@@ -22,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional, Sequence, Union
 
-from ..errors import MusclebenchError
+from .errors import MusclebenchError
 
 PathLike = Union[str, os.PathLike]
 
@@ -159,30 +158,6 @@ def sha256_file(path: PathLike) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def provenance(settings: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Versions of musclebench, its plugins and key dependencies, plus the given settings."""
-    import importlib.metadata as md
-
-    from .. import __version__
-    from ..registry import get_registry
-
-    reg = get_registry()
-    deps = {}
-    for name in ("numpy", "scipy", "lmfit", "numba", "pydantic", "pluggy"):
-        try:
-            deps[name] = md.version(name)
-        except md.PackageNotFoundError:
-            deps[name] = None
-    plugins = sorted({f"{p.package}=={p.version}" for p in reg.providers.values()})
-    return {
-        "musclebench": __version__,
-        "python": platform.python_version(),
-        "dependencies": deps,
-        "plugin_packages": plugins,
-        "settings": settings or {},
-    }
 
 
 # -- names -------------------------------------------------------------------------------------

@@ -37,8 +37,10 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ("musclebench-asymmetric-activation", "musclebench-tanh-eccentric")
 LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
 TIMES = np.arange(1501) * 1e-3
-BUILTIN = [(a, e, s) for a in ("hatze", "zajac") for e in ("haeufle2014", "exponential")
-           for s in ("haeufle2014", "constant-damping", "undamped")]
+BUILTIN = [(activation, eccentric, series)
+           for activation in ("hatze", "zajac")
+           for eccentric in ("haeufle2014", "exponential")
+           for series in ("haeufle2014", "constant-damping", "undamped")]
 #: example combination -> its nearest built-in (the plugin's role filled by a built-in)
 PAIRS = {
     ("asymmetric", "haeufle2014", "haeufle2014"): ("zajac", "haeufle2014", "haeufle2014"),

@@ -94,14 +94,16 @@ def replicate_datasets(dataset, curves: Sequence[np.ndarray], n: int, seed: int,
     block-resampled residuals (default: data − curve). Replicate r draws from
     ``default_rng([seed, r])``, or ``default_rng([seed, stream, r])`` with a ``stream``."""
     resid = list(residuals) if residuals is not None else \
-        [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves)]
-    blocks = [_block_length(e) for e in resid]
+        [np.asarray(trial.force, float) - curve for trial, curve in zip(dataset.trials, curves)]
+    blocks = [_block_length(residual) for residual in resid]
     out = []
     for r in range(n):
         rng = np.random.default_rng([int(seed), r] if stream is None
                                     else [int(seed), int(stream), r])
-        trials = tuple(Trial(t.id, t.l_mtc, np.array(t.time), c + block_resample(e, rng, b))
-                       for t, c, e, b in zip(dataset.trials, curves, resid, blocks))
+        trials = tuple(Trial(trial.id, trial.l_mtc, np.array(trial.time),
+                             curve + block_resample(residual, rng, block))
+                       for trial, curve, residual, block in zip(dataset.trials, curves, resid,
+                                                                blocks))
         out.append(Dataset(None, dataset.metadata, trials))
     return out
 

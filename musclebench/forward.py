@@ -141,8 +141,8 @@ class ForwardModel:
                     on[i] = float(v)
                 else:
                     off[i] = float(v)
-        return [Protocol(min(a, b), max(a, b), t.protocol.t_end)
-                for a, b, t in zip(on, off, self.trials)]
+        return [Protocol(min(t_on, t_off), max(t_on, t_off), trial.protocol.t_end)
+                for t_on, t_off, trial in zip(on, off, self.trials)]
 
     # -- forces ----------------------------------------------------------------------------
     def trial_forces(self, x: np.ndarray, i: int, p: Optional[np.ndarray] = None,

@@ -257,8 +257,10 @@ def combinations(registry: Optional[Registry] = None, activation=None, eccentric
             chosen.append(list(reg.submodels[role].values()))
         else:
             chosen.append([reg.get(role, n) for n in names])
-    return [Combination(a, e, s, presets=reg.presets)  # type: ignore[arg-type]
-            for a, e, s in itertools.product(*chosen)]
+    # the arguments above are name lists; these are the chosen sub-models, one per role
+    return [Combination(activation_model, eccentric_model, series_model,  # type: ignore[arg-type]
+                        presets=reg.presets)
+            for activation_model, eccentric_model, series_model in itertools.product(*chosen)]
 
 
 def combination(activation: str, eccentric: str, series: str,

@@ -69,10 +69,10 @@ def combinations_from(args) -> list:
     if fit_comb and not any(getattr(args, r, None) for r in ("activation", "eccentric",
                                                                "series")):
         defaults = fit_comb.split("/")
-    for a in _names(args.activation, defaults[0]):
-        for e in _names(args.eccentric, defaults[1]):
-            for s in _names(args.series, defaults[2]):
-                out.append(combination(a, e, s))
+    for activation in _names(args.activation, defaults[0]):
+        for eccentric in _names(args.eccentric, defaults[1]):
+            for series in _names(args.series, defaults[2]):
+                out.append(combination(activation, eccentric, series))
     return out
 
 

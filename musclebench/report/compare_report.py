@@ -248,7 +248,7 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
                       + ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))]
         if res.correlated:
             lines += ["", "Poorly identifiable (|correlation| ≥ 0.95): " + "; ".join(
-                f"{a} ~ {b} ({c:+.3f})" for a, b, c in res.correlated)]
+                f"{first} ~ {second} ({r:+.3f})" for first, second, r in res.correlated)]
         lines.append("")
     return "\n".join(lines) + "\n"
 

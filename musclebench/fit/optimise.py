@@ -227,7 +227,10 @@ class _Objective:
         # the *last* point evaluated, which may be a rejected trial step
         self.best: tuple[float, Optional[np.ndarray]] = (math.inf, None)
 
-    def vector(self, params: lmfit.Parameters) -> np.ndarray:
+    def x_of(self, params: lmfit.Parameters) -> np.ndarray:
+        """The point ``x`` of the fit problem (free parameters in ``problem.names`` order) that
+        lmfit's ``params`` hold; not the simulator's full parameter vector
+        (:attr:`~musclebench.model.combination.ModelParameters.vector`)."""
         return np.array([params[k].value for k in self.keys])
 
     def at(self, x: np.ndarray) -> tuple[np.ndarray, Optional[str]]:
@@ -243,10 +246,10 @@ class _Objective:
         return r.copy(), err
 
     def residual(self, params: lmfit.Parameters) -> np.ndarray:
-        return self.at(self.vector(params))[0]
+        return self.at(self.x_of(params))[0]
 
     def jacobian(self, params: lmfit.Parameters) -> np.ndarray:
-        x = self.vector(params)
+        x = self.x_of(params)
         jx, J = self.jac_cache
         if jx is not None and np.array_equal(jx, x):
             return J.copy()

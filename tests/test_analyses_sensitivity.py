@@ -1,5 +1,9 @@
-"""Sensitivity analysis: reproduces MODEL.md §8 (Rockenfeller et al. 2016)."""
+"""Sensitivity analysis: reproduces MODEL.md §8 (Rockenfeller et al. 2016).
+
+MODEL.md is the project's specification in ../shared (docs/model.md §8 abbreviates it and does not
+carry the sensitivity table; docs/analyses.md prints it beside musclebench's values)."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -9,7 +13,7 @@ from musclebench.analyses import PIGLET_LENGTHS
 from musclebench.analyses.sensitivity import default_parameters, sensitivity
 from musclebench.cli import main
 
-# MODEL.md §8: max over time (F_MTC > 5 % of peak) and over the eight lengths.
+# MODEL.md §8 (../shared/MODEL.md): max over time (F_MTC > 5 % of peak) and over the eight lengths.
 REFERENCE = {
     "ce.A_rel0": 0.71, "ce.B_rel0": 0.90, "eccentric.F_e": 0.75, "eccentric.S_e": 0.058,
     "series.D_SE": 0.12, "series.R_SE": 0.051, "activation.m": 5.4, "activation.nu": 2.6,
@@ -24,12 +28,26 @@ def hatze_result():
                        parameters=list(REFERENCE))
 
 
-def test_reproduces_model_md_table(hatze_result):
-    ov = hatze_result.overall()
-    for name, ref in REFERENCE.items():
-        assert ov[name] == pytest.approx(ref, rel=0.20), name
-        # in fact it agrees at the printed precision (2 significant digits)
-        assert ov[name] == pytest.approx(ref, rel=0.06), name
+def _half_unit(ref: float) -> float:
+    """Half a unit in the last printed digit of a reference printed to 2 significant digits
+    (0.058 -> 0.0005, 5.4 -> 0.05): the reference's own rounding, hence the tolerance."""
+    return 0.5 * 10.0 ** (math.floor(math.log10(abs(ref))) - 1)
+
+
+#: Known deviation beyond the printed precision: musclebench gives 0.8947 where MODEL.md prints
+#: 0.90 (0.89 at 2 significant digits, 0.6 % off). Allowed one printed unit (0.01), not half.
+WIDER = {"ce.B_rel0": 0.01}
+
+
+@pytest.mark.parametrize("name", list(REFERENCE))
+def test_reproduces_model_md_table(hatze_result, name):
+    """Each overall sensitivity equals the MODEL.md §8 value at its printed precision (two
+    significant digits), i.e. within the reference's rounding of half a unit in its last digit
+    (a 20 % or 6 % band around every value would also pass a sensitivity off by a digit)."""
+    ref = REFERENCE[name]
+    got = hatze_result.overall()[name]
+    tol = WIDER.get(name, _half_unit(ref)) + 1e-12
+    assert abs(got - ref) <= tol, (name, got, ref, tol)
 
 
 def test_S_e_least_influential_of_ce_and_activation(hatze_result):

@@ -1,4 +1,7 @@
-"""CE velocity report: reproduces MODEL.md §8 at its printed precision."""
+"""CE velocity report: reproduces MODEL.md §8 at its printed precision.
+
+REFERENCE is the full table of MODEL.md §8 (../shared/MODEL.md; docs/model.md §8 quotes its
+first and last entries, Hatze 13.6/7.4 … 10.0/9.9, Zajac 23.5/7.1 … 5.7/13.4)."""
 import json
 
 import pytest
@@ -56,10 +59,30 @@ def test_cli_fit_result(tmp_path, capsys):
     assert (tmp_path / "v" / "velocities.png").exists()
 
 
+def _table_row(out: str, trial: str) -> dict[str, str]:
+    """The cells of the printed table's row for ``trial``, by column header."""
+    lines = out.splitlines()
+    header = lines[0].split()
+    rows = [ln.split() for ln in lines[2:] if trial in ln.split()]
+    assert len(rows) == 1, out
+    return dict(zip(header, rows[0]))
+
+
 def test_cli_table(capsys):
+    """The printed table's cells at 57.8 mm, read by column, equal MODEL.md §8 (Zajac 45.8/16.7,
+    the fourth length) at its printed precision of 0.1 % of v_max, i.e. within its rounding of
+    ±0.05 (a substring such as "45.7" would match any cell, and the wrong one here)."""
     assert main(["velocities", "--activation", "zajac", "--l-mtc", "0.0578"]) == 0
     out = capsys.readouterr().out
-    assert "45.7" in out and "v_max = 0.15 m/s" in out
+    row = _table_row(out, "L57.8")
+    short, long_ = REFERENCE["zajac"][3]
+    assert (short, long_) == (45.8, 16.7)  # the MODEL.md §8 entry for 57.8 mm
+    assert abs(float(row["shortening_pct"]) - short) <= 0.05 + 1e-9, row
+    assert abs(float(row["lengthening_pct"]) - long_) <= 0.05 + 1e-9, row
+    assert float(row["l_mtc"]) == 0.0578
+    assert 0.1 <= float(row["t_shortening"]) < 1.1 <= float(row["t_lengthening"]), row
+    assert "v_max = 0.15 m/s" in out
+    assert "shortening 45.8-45.8 %, lengthening 16.7-16.7 %" in out
 
 
 def test_reference_speed_override():

@@ -2,8 +2,10 @@
 
 :func:`check_plausibility` returns ``(errors, warnings)``:
 
-errors (the dataset is refused: :func:`musclebench.data.load_dataset` raises for those that
-need no model, :func:`musclebench.data.model_checks.check_dataset` reports the others)
+errors (the dataset is refused)
+    :func:`musclebench.data.load_dataset` raises for those that need no model,
+    :func:`musclebench.data.model_checks.check_dataset` reports the others:
+
     - the robust peak force is above :data:`FORCE_ERROR_FACTOR` x F_max when F_max is held
       fixed by the dataset, or above :data:`FORCE_ERROR_FACTOR_PRESET` x F_max when F_max is
       only the preset's start value (forces in mN?);

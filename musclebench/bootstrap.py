@@ -16,8 +16,11 @@ replicate r, so results do not depend on the number of workers or on which repli
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
@@ -25,7 +28,8 @@ import numpy as np
 from .comparison import Ranking, fit_combination, fitted_curves, rank_rows
 from .data.dataset import Dataset, Trial
 from .errors import FitError
-from .executors import counting, run_tasks
+from .files import safe_filename
+from .resumable import run_resumable
 from .fit import criteria
 from .fit.optimise import FitResult
 from .model.combination import Combination
@@ -144,31 +148,49 @@ def refit_replicates(replicates: Sequence[Dataset], seeds: Sequence[int], names:
                      by_name: dict[str, Combination], ranking: Ranking, starts: int,
                      jobs: int = 1, scheduler: Optional[str] = None,
                      progress: Optional[Callable[[int, int, Any], None]] = None,
-                     fit_timeout: Optional[float] = None, isolate: bool = False
-                     ) -> list[list[FitResult]]:
+                     fit_timeout: Optional[float] = None, isolate: bool = False,
+                     directory: Optional[Path] = None, resume: bool = False,
+                     labels: Optional[Sequence[str]] = None) -> list[list[FitResult]]:
     """Refit the combinations ``names`` to every replicate dataset (replicate r with seed
     ``seeds[r]``) with ``ranking``'s settings and ``starts`` starts, start 0 from each
     combination's optimum in ``ranking``; one task per fit on the comparison's executors.
     Returns the fits of each replicate, in the order of ``names``; a lost task is a failed fit
-    with the reason."""
-    tasks, keys = [], []
-    for r, (ds, s) in enumerate(zip(replicates, seeds)):
-        settings = replace(ranking.settings, seed=int(s), starts=int(starts),
-                           max_starts=int(starts))
-        for name in names:
-            tasks.append((fit_combination, (ds, by_name[name], settings,
-                                            ranking.results[name].values)))
-            keys.append((r, name))
+    with the reason. With ``directory`` every finished refit is saved there
+    (``<label>.<combination>.json``, ``labels[r]`` naming replicate r) with a fingerprint of
+    the replicate's data, settings, start and code, and ``resume=True`` reuses those that
+    match (:mod:`musclebench.resumable`)."""
+    from .comparison import _fingerprint as fit_fingerprint
 
-    def lost(i: int, reason: str) -> FitResult:
-        c = by_name[keys[i][1]]
+    labels = list(labels) if labels is not None else [str(r) for r in range(len(replicates))]
+    settings_of = [replace(ranking.settings, seed=int(s), starts=int(starts),
+                           max_starts=int(starts)) for s in seeds]
+    hashes: dict[int, str] = {}
+
+    def fingerprint(key: tuple[int, str]) -> str:
+        r, name = key
+        if r not in hashes:
+            hashes[r] = replicates[r].sha256()
+        parts = [fit_fingerprint(hashes[r], by_name[name], settings_of[r]), "refit",
+                 sorted(ranking.results[name].values.items())]
+        return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()
+                              ).hexdigest()
+
+    def lost(key: tuple[int, str], reason: str) -> FitResult:
+        c = by_name[key[1]]
         return FitResult(c.name, c.key, "failed", message=reason)
 
-    results = run_tasks(tasks, jobs=jobs, scheduler=scheduler,
-                        on_done=counting(progress, len(tasks)), on_error=lost,
-                        timeout=fit_timeout, isolate=isolate)
+    keys = [(r, name) for r in range(len(replicates)) for name in names]
+    results = run_resumable(
+        keys, lambda k: (fit_combination, (replicates[k[0]], by_name[k[1]], settings_of[k[0]],
+                                           ranking.results[k[1]].values)),
+        directory=directory, filename=lambda k: f"{safe_filename(labels[k[0]])}."
+                                                f"{safe_filename(k[1])}.json",
+        fingerprint=fingerprint, to_dict=lambda res: res.to_dict(),
+        from_dict=FitResult.from_dict, lost=lost, keep=lambda res: res.ok, resume=resume,
+        progress=progress, jobs=jobs, scheduler=scheduler, timeout=fit_timeout,
+        isolate=isolate)
     per_rep: list[list[FitResult]] = [[] for _ in replicates]
-    for (r, _), res in zip(keys, results):
+    for (r, _), res in results.items():
         per_rep[r].append(res)
     return per_rep
 

@@ -41,10 +41,10 @@ from typing import Any, Callable, Optional, Sequence
 from .comparison import CompareSettings, compare, problem_for
 from .comparison import _fingerprint as fit_fingerprint
 from .errors import FitError, MusclebenchError
-from .executors import counting, run_tasks
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .files import safe_filename, write_json
+from .files import safe_filename
+from .resumable import run_resumable
 
 __all__ = ["THRESHOLD_95", "threshold", "ProfilePoint", "ParameterProfile", "ProfileResult",
            "profile_parameter", "profile"]
@@ -350,48 +350,18 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
                        f"{combination.name} here (free: {', '.join(model)})")
     bound = threshold(level, len(names) if simultaneous else 1)
     dataset_hash = dataset.sha256()
-    pdir = Path(output) / "profiles" if output is not None else None
-    found: dict[str, ParameterProfile] = {}
-    if resume and pdir is not None:
-        for n in names:
-            cached = _load(pdir / f"{safe_filename(n)}.json",
-                           _fingerprint(dataset_hash, combination, settings, fit, n, points,
-                                        bound))
-            if cached is not None:
-                found[n] = cached
-    pending = [n for n in names if n not in found]
-    on_done = counting(progress, len(names))
-    for p in found.values():
-        on_done(0, p)
-
-    def done(i: int, prof: ParameterProfile) -> None:
-        found[prof.parameter] = prof
-        if pdir is not None and prof.status == "ok":
-            write_json(pdir / f"{safe_filename(prof.parameter)}.json", {
-                "fingerprint": _fingerprint(dataset_hash, combination, settings, fit,
-                                            prof.parameter, points, bound),
-                "profile": prof.to_dict()})
-        on_done(i, prof)
-
-    def lost(i: int, reason: str) -> ParameterProfile:
-        n = pending[i]
-        return ParameterProfile(n, fit.values[n], math.nan, math.nan, status="failed",
-                                message=reason)
-
-    tasks = [(profile_parameter, (dataset, combination, settings, fit, n, points, bound))
-             for n in pending]
-    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
-              timeout=fit_timeout or None)
+    found = run_resumable(
+        names, lambda n: (profile_parameter, (dataset, combination, settings, fit, n, points,
+                                              bound)),
+        directory=Path(output) / "profiles" if output is not None else None,
+        filename=lambda n: f"{safe_filename(n)}.json",
+        fingerprint=lambda n: _fingerprint(dataset_hash, combination, settings, fit, n, points,
+                                           bound),
+        to_dict=lambda prof: prof.to_dict(), from_dict=ParameterProfile.from_dict,
+        lost=lambda n, reason: ParameterProfile(n, fit.values[n], math.nan, math.nan,
+                                                status="failed", message=reason),
+        keep=lambda prof: prof.status == "ok", resume=resume, progress=progress, jobs=jobs,
+        scheduler=scheduler, timeout=fit_timeout or None)
     ordered = {n: found[n] for n in names}
     return ProfileResult(dataset.name, dataset_hash, combination.name, settings, fit, ordered,
                          level, simultaneous)
-
-
-def _load(path: Path, fingerprint: str) -> Optional[ParameterProfile]:
-    try:
-        blob = json.loads(path.read_text())
-        if blob.get("fingerprint") != fingerprint:
-            return None
-        return ParameterProfile.from_dict(blob["profile"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
-        return None

@@ -18,6 +18,7 @@ j-th generator, so the result does not depend on the number of workers.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
@@ -108,7 +109,8 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
             seed: int = 0, generators: Optional[Sequence[str]] = None,
             starts: int = RECOVERY_STARTS, jobs: int = 1, scheduler: Optional[str] = None,
             progress: Optional[Callable[[int, int, Any], None]] = None,
-            fit_timeout: Optional[float] = None, isolate: bool = False) -> RecoveryResult:
+            fit_timeout: Optional[float] = None, isolate: bool = False,
+            output: Optional[str | Path] = None, resume: bool = False) -> RecoveryResult:
     """Model recovery for ``ranking`` (module docstring).
 
     Parameters
@@ -123,6 +125,10 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
         Starts of every refit (start 0 from the combination's optimum on the data).
     jobs, scheduler, progress, fit_timeout, isolate
         As for :func:`musclebench.comparison.compare`; every refit is one task.
+    output, resume
+        Directory where every finished refit is saved (``recovery/``, with a fingerprint of
+        its replicate, settings, start and code); ``resume=True`` reuses those that match, so
+        an interrupted recovery runs only the refits it had not finished.
     """
     if replicates < 1:
         raise FitError(f"--replicates must be at least 1, got {replicates}")
@@ -141,16 +147,19 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
 
     best = min(fitted, key=lambda n: (ranking.results[n].sse, n))
     noise = [np.asarray(t.force, float) - c for t, c in zip(dataset.trials, curves_of(best))]
-    reps, seeds, owner = [], [], []
+    reps, seeds, owner, labels = [], [], [], []
     for j, g in enumerate(gens):
         reps += replicate_datasets(dataset, curves_of(g), replicates, seed, residuals=noise,
                                    stream=1000 + j)
         seeds += [int(ranking.settings.seed) + 7919 * (r + 1) + 104729 * j
                   for r in range(replicates)]
         owner += [g] * replicates
+        labels += [f"{g}.{r}" for r in range(replicates)]
     per_rep = refit_replicates(reps, seeds, fitted, by_name, ranking, starts, jobs=jobs,
                                scheduler=scheduler, progress=progress, fit_timeout=fit_timeout,
-                               isolate=isolate)
+                               isolate=isolate, labels=labels, resume=resume,
+                               directory=Path(output) / "recovery" if output is not None
+                               else None)
     out = RecoveryResult(dataset.name, gens, fitted, int(replicates), int(seed))
     out.winners = {g: [] for g in gens}
     for i, (g, fits) in enumerate(zip(owner, per_rep)):

@@ -52,11 +52,11 @@ import numpy as np
 from .comparison import CompareSettings, Ranking, problem_for, reference_n_eff
 from .comparison import _fingerprint as fit_fingerprint
 from .errors import FitError, MusclebenchError
-from .executors import counting, run_tasks
 from .fit import criteria
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .files import safe_filename, write_json
+from .files import safe_filename
+from .resumable import run_resumable
 
 __all__ = ["DIRECTIONS", "Candidate", "Step", "SubsetSelection", "SubsetsResult",
            "select_subset", "select_subsets"]
@@ -477,51 +477,19 @@ def select_subsets(dataset, ranking: Ranking, combos: Sequence[Combination],
     names = [c.name for c in combos if c.name in ranking.results]
     by_name = {c.name: c for c in combos}
     dataset_hash = dataset.sha256()
-    sdir = Path(output) / "subsets" if output is not None else None
 
-    def path_of(name: str) -> Path:
-        return sdir / f"{safe_filename(name)}.{direction}.json"
+    def lost(n: str, reason: str) -> SubsetSelection:
+        return SubsetSelection(n, direction, list(ranking.results[n].free), [], {}, [], None,
+                               n_eff, math.nan, status="failed", message=reason)
 
-    def fingerprint(name: str) -> str:
-        return _fingerprint(dataset_hash, by_name[name], settings, ranking.results[name],
-                            n_eff, direction)
-
-    found: dict[str, SubsetSelection] = {}
-    if resume and sdir is not None:
-        for n in names:
-            cached = _load(path_of(n), fingerprint(n))
-            if cached is not None:
-                found[n] = cached
-    pending = [n for n in names if n not in found]
-    on_done = counting(progress, len(names))
-    for s in found.values():
-        on_done(0, s)
-
-    def done(i: int, sel: SubsetSelection) -> None:
-        found[sel.combination] = sel
-        if sdir is not None and sel.status == "ok":
-            write_json(path_of(sel.combination), {"fingerprint": fingerprint(sel.combination),
-                                                  "selection": sel.to_dict()})
-        on_done(i, sel)
-
-    def lost(i: int, reason: str) -> SubsetSelection:
-        n = pending[i]
-        full = ranking.results[n]
-        return SubsetSelection(n, direction, list(full.free), [], {}, [], None, n_eff,
-                               math.nan, status="failed", message=reason)
-
-    tasks = [(select_subset, (dataset, by_name[n], settings, ranking.results[n], n_eff,
-                              direction)) for n in pending]
-    run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
-              timeout=fit_timeout or None, isolate=isolate)
+    found = run_resumable(
+        names, lambda n: (select_subset, (dataset, by_name[n], settings, ranking.results[n],
+                                          n_eff, direction)),
+        directory=Path(output) / "subsets" if output is not None else None,
+        filename=lambda n: f"{safe_filename(n)}.{direction}.json",
+        fingerprint=lambda n: _fingerprint(dataset_hash, by_name[n], settings,
+                                           ranking.results[n], n_eff, direction),
+        to_dict=lambda sel: sel.to_dict(), from_dict=SubsetSelection.from_dict, lost=lost,
+        keep=lambda sel: sel.status == "ok", resume=resume, progress=progress, jobs=jobs,
+        scheduler=scheduler, timeout=fit_timeout or None, isolate=isolate)
     return SubsetsResult(direction, n_eff, {n: found[n] for n in names})
-
-
-def _load(path: Path, fingerprint: str) -> Optional[SubsetSelection]:
-    try:
-        blob = json.loads(path.read_text())
-        if blob.get("fingerprint") != fingerprint:
-            return None
-        return SubsetSelection.from_dict(blob["selection"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
-        return None

@@ -1,7 +1,7 @@
 """Dependencies point downward only: a module imports from its own layer or the ones below,
 never from a layer above (function-level imports included). The layers, from the bottom:
 
-    errors, files (I/O), executors, progress, tables, parameters, protocol
+    errors, files (I/O), executors, resumable, progress, tables, parameters, protocol
     model                    (elements, roles, combination)
     kernel, simulate         (the compiled ICE simulator)
     registry, hookspecs, presets, provenance   (plugins)
@@ -22,8 +22,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "musclebench"
 
 LAYERS = [
-    ("errors", "files", "executors", "progress", "tables", "parameters", "protocol",
-     "_version"),
+    ("errors", "files", "executors", "resumable", "progress", "tables", "parameters",
+     "protocol", "_version"),
     ("model",),
     ("kernel", "simulate"),
     ("registry", "hookspecs", "presets", "provenance"),

@@ -70,3 +70,35 @@ def test_cli_writes_the_matrix_and_names_bad_input(setup, tmp_path):
     assert (out / "figures" / "confusion.png").stat().st_size > 5000
     bad = run_cli([*args[:2], "--replicates", "0"])
     assert bad.returncode != 0 and "--replicates" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_an_interrupted_recovery_resumes_from_its_saved_refits(setup, tmp_path):
+    """Every finished refit is saved with a fingerprint; a rerun reuses them (same matrix, no
+    refit run), and one whose inputs changed (another seed) runs again."""
+    import musclebench.bootstrap as boot
+
+    ds, combos, ranking = setup
+    first = recover(ds, ranking, combos, replicates=1, seed=3, output=tmp_path)
+    saved = sorted(p.name for p in (tmp_path / "recovery").glob("*.json"))
+    assert len(saved) == 4  # 2 generators x 1 replicate x 2 refitted combinations
+    assert saved[0].startswith("hatze__haeufle2014__haeufle2014.0.")
+    (tmp_path / "recovery" / saved[-1]).unlink()  # as if interrupted before the last refit
+    ran = []
+    real = boot.fit_combination
+
+    def counting_fit(*args):
+        ran.append(args[1].name)
+        return real(*args)
+
+    import pytest as _pytest
+
+    with _pytest.MonkeyPatch.context() as mp:
+        mp.setattr(boot, "fit_combination", counting_fit)
+        again = recover(ds, ranking, combos, replicates=1, seed=3, output=tmp_path,
+                        resume=True)
+        assert len(ran) == 1  # only the missing refit
+        assert again.winners == first.winners
+        other = recover(ds, ranking, combos, replicates=1, seed=4, output=tmp_path,
+                        resume=True)
+        assert len(ran) == 1 + 4  # another seed: other replicates, nothing reused
+    assert other.generators == first.generators

@@ -33,10 +33,12 @@ def register(sub) -> None:
                         "the data (default 1)")
     add_fit_options(p)
     p.add_argument("--output", metavar="DIR",
-                   help="write recovery.json, confusion.csv, figures/confusion.png, and the "
-                        "comparison's fits (fits/, reused with --resume)")
+                   help="write recovery.json, confusion.csv, figures/confusion.png, the "
+                        "comparison's fits (fits/) and every replicate refit (recovery/), "
+                        "reused with --resume")
     p.add_argument("--resume", action="store_true",
-                   help="reuse the comparison's fits saved in --output")
+                   help="reuse the comparison's fits and the replicate refits saved in "
+                        "--output")
     p.add_argument("--format", choices=("table", "json", "csv"), default="table")
     p.set_defaults(func=run)
 
@@ -62,7 +64,8 @@ def run(args) -> int:
     result = recover(dataset, ranking, combos, replicates=args.replicates, seed=args.seed,
                      generators=gens, starts=args.refit_starts, jobs=options["jobs"],
                      scheduler=options["scheduler"], progress=Progress(n_fits),
-                     fit_timeout=options["fit_timeout"], isolate=True)
+                     fit_timeout=options["fit_timeout"], isolate=True, output=args.output,
+                     resume=args.resume)
     if args.output:
         from ..report.recovery_report import write_recovery_outputs
         from ._analysis import settings_of

@@ -31,7 +31,6 @@ only then renamed into place).
 from __future__ import annotations
 
 import csv
-import hashlib
 import math
 import os
 import re
@@ -48,6 +47,7 @@ from .. import __version__
 from ..errors import DatasetError, DatasetWarning
 from .dataset import PathLike, Trial, read_input, write_dataset
 from .importers import ImportReport
+from ..files import sha256_file
 from .model_checks import require_consistent
 from .schema import CSV_NAME, TOML_NAME, metadata_problems
 
@@ -887,14 +887,6 @@ def _missing(meta: Mapping[str, Any]) -> list[str]:
 
 
 # -- the dataset ------------------------------------------------------------------------------
-def _sha(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _dest_state(dest: Path, overwrite: bool) -> Optional[Path]:
     """Check the destination; return it if an existing dataset is to be replaced."""
     if dest.exists() or dest.is_symlink():
@@ -983,7 +975,7 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
     sums = []
     for s in sources:
         try:
-            sums.append(f"{Path(s).name} (sha256 {_sha(Path(s))[:16]}…)")
+            sums.append(f"{Path(s).name} (sha256 {sha256_file(Path(s))[:16]}…)")
         except OSError:
             sums.append(Path(s).name)
     made = (f"Made by musclebench {__version__} (musclebench datasets new) from: "

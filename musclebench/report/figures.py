@@ -142,6 +142,30 @@ def _switch_lines(ax, protocol) -> None:
         ax.axvline(t, color=COLOURS["switch"], lw=LINES["switch"], ls=":", zorder=0)
 
 
+def _trial_row(dataset, trial, lead, tc, axes, truth_zorder: float):
+    """The protocol and zoom windows of one trial's row — from its (leading) model curve, else
+    the truth, else the dataset — with the data and the truth drawn on each of ``axes``."""
+    from .curves import zoom_windows
+
+    prot = lead.protocol if lead is not None else (
+        tc.protocol if tc is not None else dataset.trial_protocol(trial.id))
+    for ax in axes:
+        ax.plot(trial.time, trial.force, ".", ms=DATA_MARKER, color=COLOURS["data"],
+                label="data", zorder=1)
+        if tc is not None:
+            ax.plot(tc.time, tc.force, "--", lw=LINES["truth"], color=COLOURS["truth"],
+                    label="truth", zorder=truth_zorder)
+    return prot, zoom_windows(prot, trial.t_range)
+
+
+def _finish_zooms(rise, relax, prot, windows, series) -> None:
+    """Switching-time lines and y-limits (of everything drawn, within each window)."""
+    for ax in (rise, relax):
+        _switch_lines(ax, prot)
+    _ylim(rise, windows["rise"], series)
+    _ylim(relax, windows["relaxation"], series)
+
+
 def fit_figure(dataset, curves: Sequence, title: str, truth: Optional[Sequence] = None):
     """One fitted combination: per trial (one row each) the data and the model on its dense
     grid (``curves``: :class:`~musclebench.report.curves.TrialCurve` per trial, ``None`` for a
@@ -150,7 +174,7 @@ def fit_figure(dataset, curves: Sequence, title: str, truth: Optional[Sequence] 
     (:func:`~musclebench.report.curves.zoom_windows`; dotted lines: the fitted switching
     times). ``truth``: the truth's curves of a synthetic dataset, drawn dashed, and the fit's
     difference from it in the residual strip."""
-    from .curves import at_samples, zoom_windows
+    from .curves import at_samples
 
     plt = pyplot()
     n = len(dataset.trials)
@@ -158,21 +182,12 @@ def fit_figure(dataset, curves: Sequence, title: str, truth: Optional[Sequence] 
     for i, (trial, curve) in enumerate(zip(dataset.trials, curves)):
         full, res, rise, relax = rows[i]
         tc = truth[i] if truth is not None else None
-        prot = curve.protocol if curve is not None else (
-            tc.protocol if tc is not None else dataset.trial_protocol(trial.id))
-        windows = zoom_windows(prot, trial.t_range)
+        prot, windows = _trial_row(dataset, trial, curve, tc, (full, rise, relax), 3)
         series = [(trial.time, trial.force)]
-        for ax in (full, rise, relax):
-            ax.plot(trial.time, trial.force, ".", ms=DATA_MARKER, color=COLOURS["data"],
-                    label="data", zorder=1)
-            if tc is not None:
-                ax.plot(tc.time, tc.force, "--", lw=LINES["truth"], color=COLOURS["truth"],
-                        label="truth", zorder=3)
-            if curve is not None:
+        if curve is not None:
+            for ax in (full, rise, relax):
                 ax.plot(curve.time, curve.force, "-", lw=LINES["model"], color=COLOURS["model"],
                         label="model", zorder=2)
-        for ax in (rise, relax):
-            _switch_lines(ax, prot)
         if tc is not None:
             series.append((tc.time, tc.force))
         if curve is not None:
@@ -185,8 +200,7 @@ def fit_figure(dataset, curves: Sequence, title: str, truth: Optional[Sequence] 
         else:
             full.text(0.5, 0.5, "model could not be simulated", transform=full.transAxes,
                       ha="center", color=COLOURS["model"])
-        _ylim(rise, windows["rise"], series)
-        _ylim(relax, windows["relaxation"], series)
+        _finish_zooms(rise, relax, prot, windows, series)
         _label_axes(trial, full, res, rise, relax, windows, first=i == 0, last=i == n - 1)
     handles, labels = _legend_entries(rows[0][0], rows[0][1])
     fig.legend(handles, labels, loc="upper right", ncol=len(labels))
@@ -215,8 +229,6 @@ def overlay_figure(dataset, entries: Sequence[tuple[str, str, Sequence]],
     trial and the rise and relaxation zooms (windows around the first entry's fitted switching
     times). ``truth``: the truth's curves of a synthetic dataset, dashed. Every model line
     carries its combination's name as its matplotlib label (the legend text is ``label``)."""
-    from .curves import zoom_windows
-
     plt = pyplot()
     n = len(dataset.trials)
     fig, rows = _trial_grid(plt, n, residuals=False, height=TRIAL_ROW_HEIGHT * 0.85)
@@ -226,16 +238,9 @@ def overlay_figure(dataset, entries: Sequence[tuple[str, str, Sequence]],
         full, _, rise, relax = rows[i]
         tc = truth[i] if truth is not None else None
         lead = next((c[i] for _, _, c in entries if c is not None and c[i] is not None), None)
-        prot = lead.protocol if lead is not None else (
-            tc.protocol if tc is not None else dataset.trial_protocol(trial.id))
-        windows = zoom_windows(prot, trial.t_range)
+        prot, windows = _trial_row(dataset, trial, lead, tc, (full, rise, relax), 4)
         series = [(trial.time, trial.force)]
         for ax in (full, rise, relax):
-            ax.plot(trial.time, trial.force, ".", ms=DATA_MARKER, color=COLOURS["data"],
-                    label="data", zorder=1)
-            if tc is not None:
-                ax.plot(tc.time, tc.force, "--", lw=LINES["truth"], color=COLOURS["truth"],
-                        label="truth", zorder=4)
             for k, (name, _, curves) in enumerate(entries):
                 c = curves[i] if curves is not None else None
                 if c is None:
@@ -247,10 +252,7 @@ def overlay_figure(dataset, entries: Sequence[tuple[str, str, Sequence]],
                 series.append((curves[i].time, curves[i].force))
         if tc is not None:
             series.append((tc.time, tc.force))
-        for ax in (rise, relax):
-            _switch_lines(ax, prot)
-        _ylim(rise, windows["rise"], series)
-        _ylim(relax, windows["relaxation"], series)
+        _finish_zooms(rise, relax, prot, windows, series)
         _label_axes(trial, full, None, rise, relax, windows, first=i == 0,
                     last=i == n - 1)
     legend = {name: label for name, label, _ in entries}

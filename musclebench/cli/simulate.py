@@ -11,6 +11,7 @@ from typing import Any
 
 from typing import TYPE_CHECKING
 
+from ..data.literature import REFERENCE_COMBINATION
 from ._common import add_list, emit, parse_assignments
 
 if TYPE_CHECKING:  # heavy imports happen in run(), so ``musclebench --help`` stays fast
@@ -32,12 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "time, F_MTC, l_CE, v_CE, q, F_CE, F_PEE, F_SEE, F_SDE (SI units, v < 0 "
                     "shortening) as CSV or JSON."),
     )
-    p.add_argument("--activation", default="hatze", metavar="NAME",
-                   help="activation sub-model (default hatze)")
-    p.add_argument("--eccentric", default="haeufle2014", metavar="NAME",
-                   help="eccentric sub-model (default haeufle2014)")
-    p.add_argument("--series", default="haeufle2014", metavar="NAME",
-                   help="series sub-model (default haeufle2014)")
+    for role, default in zip(("activation", "eccentric", "series"), REFERENCE_COMBINATION):
+        p.add_argument(f"--{role}", default=default, metavar="NAME",
+                       help=f"{role} sub-model (default {default})")
     p.add_argument("--preset", default="piglet", metavar="NAME",
                    help="parameter preset (default piglet; 'none' for the plugin defaults)")
     p.add_argument("--l-mtc", type=float, required=True, metavar="METRES",

@@ -1,7 +1,8 @@
 """Every hook a musclebench plugin can implement.
 
 A plugin is a module (or object) registered under the entry-point group ``musclebench.plugins``.
-The built-in sub-models in ``musclebench_plugins`` are registered exactly this way.
+The built-in sub-models in ``musclebench_plugins`` (``plugins/musclebench_plugins/``) are
+registered exactly this way.
 
 Example
 -------

@@ -6,13 +6,16 @@ Examples
 
     musclebench datasets check datasets/piglet
     musclebench datasets list datasets/piglet --format json
-    musclebench datasets import-digitized ../shared/research-data/guenther2007-piglet out/guenther
-    musclebench datasets import-herzog ../shared/research-data/herzog-leonard2002-cat-soleus out/cat
+    musclebench datasets import-digitized PIGLET_DIR out/guenther
+    musclebench datasets import-herzog CAT_DIR out/cat
     musclebench datasets plot datasets/piglet --output piglet.png --overlay
     musclebench datasets generate-piglet datasets/piglet --seed 2016
     musclebench datasets new --template meta.toml
     musclebench datasets new mine --from ice.csv --metadata meta.toml --time-unit ms \
         --force-unit mN --lengths 52.3 56.0 61.5 --length-unit mm
+
+``PIGLET_DIR`` and ``CAT_DIR`` are the published measured curves, which this repository does
+not ship (where to get them: docs/datasets.md, "Measured data (not shipped)").
 """
 from __future__ import annotations
 

@@ -372,8 +372,10 @@ def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
     if not marker.exists():
         print(f"musclebench: compiling the ICE kernel of {comb.name} (first use; cached in "
               f"{d})", file=sys.stderr, flush=True)
-    # Everything is compiled into the interface functions' machine code; LLVM inlines the
-    # small functions (numba-level inlining of the whole call tree explodes the compile time).
+    # The laws, the glue and the small equilibrium helpers are inlined by numba
+    # (inline="always") into their callers; the functions of NOT_INLINED stay calls, because
+    # inlining the whole call tree makes compilation far slower. Everything ends up in the
+    # machine code of the interface functions below.
     memo: dict = {}
     inline = numba.njit(inline="always")
     jitted = {k: jittable(f, inline, memo) for k, f in laws.items()}
@@ -384,7 +386,7 @@ def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
             setattr(mod, fname, jit(getattr(mod, fname)))
     # The interface functions become C callbacks: the integrator calls them through their
     # addresses (a dispatcher passed as a function type is resolved through Python on every
-    # call, which made an ICE four times slower).
+    # call, which makes an ICE about four times slower).
     for fname, sig in ENTRY_POINTS.items():
         setattr(mod, fname, numba.cfunc(sig, cache=True)(getattr(mod, fname)))
     integrate = _compiled_integrator()

@@ -5,6 +5,8 @@ so neither the executor nor the number of workers nor the completion order chang
 """
 from __future__ import annotations
 
+import time
+
 import pytest
 
 import musclebench as mb
@@ -64,6 +66,13 @@ def test_unreachable_scheduler_is_a_clear_error(small):
     pytest.importorskip("distributed", reason="Dask distributed is not installed")
     from musclebench.errors import MusclebenchError
 
-    with pytest.raises(MusclebenchError, match="cannot reach the Dask scheduler"):
-        compare(small, scheduler="tcp://127.0.0.1:9", activation=["hatze"],
-                eccentric=["haeufle2014"], series=["haeufle2014"], starts=1, max_nfev=2)
+    # a short --scheduler-timeout (default 10 s): the refusal comes within about that time
+    t0 = time.monotonic()
+    with pytest.raises(MusclebenchError, match="cannot reach the Dask scheduler") as info:
+        compare(small, scheduler="tcp://127.0.0.1:9", scheduler_timeout=0.5,
+                activation=["hatze"], eccentric=["haeufle2014"], series=["haeufle2014"],
+                starts=1, max_nfev=2)
+    elapsed = time.monotonic() - t0
+    assert "tcp://127.0.0.1:9" in str(info.value)
+    # the connection thread is given timeout + 1 s; far below the 10 s default
+    assert elapsed < 5.0, elapsed

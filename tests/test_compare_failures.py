@@ -90,7 +90,17 @@ def test_rest_of_ranking_is_complete(ranking):
     for r in ok:
         assert math.isfinite(r["aic"]) and r["message"] == ""
     assert sum(r["akaike_weight"] for r in ok) == pytest.approx(1.0)
-    assert ranking.best.combination == rows[0]["combination"]
+    # the best fit is the one of lowest AIC = N ln(SSE/N) + 2k (docs/fitting.md), recomputed
+    # here from each fit's SSE and its two fitted parameters, not read off the sorted rows
+    def aic(res):
+        return res.n_points * math.log(res.sse / res.n_points) + 2 * len(res.free)
+
+    fits = [ranking.results[r["combination"]] for r in ok]
+    assert all(sorted(res.free) == ["ce.A_rel0", "ce.B_rel0"] for res in fits)
+    for r, res in zip(ok, fits):
+        assert r["aic"] == pytest.approx(aic(res), rel=1e-12, abs=1e-9), r
+    assert ranking.best is min(fits, key=aic)
+    assert aic(ranking.best) < max(aic(res) for res in fits)  # a real choice: they differ
     # the serialised ranking keeps the failures and their reasons
     blob = json.loads(ranking.to_json())
     assert [r["combination"] for r in blob["ranking"]] == [r["combination"] for r in rows]

@@ -46,6 +46,21 @@ def test_measured_comparison(measured):
             assert row["message"].startswith(f"{res.n_rejected} start point"), row
         else:
             assert row["message"] == "", row
-    ok = ranking.rows
-    assert min(r["rmse_N"] for r in ok) < 1.5
-    assert ranking.best.combination == ok[0]["combination"]
+    fits = list(ranking.results.values())
+    assert min(math.sqrt(res.sse / res.n_points) for res in fits) < 1.5
+    # the best is the fit of lowest AIC = N ln(SSE/N) + 2k (docs/fitting.md), recomputed here
+    # from every fit's SSE and number of fitted values (switching times included), not read off
+    # the sorted rows
+    def aic(res):
+        return res.n_points * math.log(res.sse / res.n_points) + 2 * res.k
+
+    assert all(res.k >= len(res.free) > 0 for res in fits)
+    assert ranking.best is min(fits, key=aic)
+    # and its SSE is what its parameters give on the data: simulated again
+    from musclebench.fit.problem import FitProblem
+
+    best = ranking.best
+    problem = FitProblem(measured, mb.combination(*best.key))
+    assert sorted(problem.names) == sorted(best.free)
+    r = problem.residuals([best.values[n] for n in problem.names])
+    assert float(r @ r) == pytest.approx(best.sse, rel=1e-9)

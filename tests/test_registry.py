@@ -264,10 +264,86 @@ def register_submodels(register):
 """)
     monkeypatch.syspath_prepend(str(tmp_path))
     reg = build_registry()
+    assert reg.providers[("activation", "hatze")] == mb.registry.Provider(
+        "hatze", "musclebench", mb.__version__)
+    assert type(reg.get("activation", "hatze")).__module__ == "musclebench_plugins.activation.hatze"
+    # refused, and the problem names both providers: the shadowing entry point and the built-in's
+    assert [str(p) for p in reg.problems if p.plugin == "aaa-shadow"] == [
+        "plugin 'aaa-shadow': activation sub-model 'hatze' is already registered by plugin "
+        "'hatze'; skipped"]
+    _assert_runs_builtin_hatze(reg)
+
+
+def _assert_runs_builtin_hatze(reg):
+    """'hatze' of ``reg`` gives docs/model.md §8's Hatze F_MTC(1.09 s) at 61.5 mm, 27.403 N to its
+    printed precision; a Zajac under that name would give 27.683 N."""
+    comb = mb.combination("hatze", "haeufle2014", "haeufle2014", registry=reg)
+    f = mb.simulate_ice(comb, comb.parameters("piglet"), 0.0615, times=[1.09]).F_MTC[0]
+    assert abs(f - 27.403) <= 0.0005 + 1e-9, f
+
+
+def test_in_process_plugin_cannot_take_a_builtin_name():
+    """An in-process plugin (extra_plugins) registering a Zajac subclass called 'hatze' is refused
+    with a problem naming it and the built-in's plugin; the built-in keeps the name and runs."""
+    from musclebench_plugins.activation.zajac import Zajac
+
+    class Shadow(Zajac):
+        name = "hatze"
+
+    reg = build_registry(extra_plugins=[plugin_module(
+        "mb_test_shadow", register_submodels=lambda register: register(Shadow()))])
+    assert [str(p) for p in reg.problems] == [
+        "plugin 'mb_test_shadow': activation sub-model 'hatze' is already registered by plugin "
+        "'hatze'; skipped"]
     assert reg.providers[("activation", "hatze")].package == "musclebench"
     assert type(reg.get("activation", "hatze")).__module__ == "musclebench_plugins.activation.hatze"
-    msg = " ".join(_problems_of(reg, "aaa-shadow"))
-    assert "'hatze'" in msg and "already registered" in msg and "hatze" in msg
+    _assert_runs_builtin_hatze(reg)
+
+
+def test_entry_point_named_like_a_builtin_is_refused_whole(tmp_path, monkeypatch):
+    """A third-party entry point *named* 'hatze' (the built-in's entry-point name) whose plugin
+    registers a 'hatze' activation, another activation and a 'piglet' preset: pluggy refuses the
+    second plugin of that name, so none of it loads; the built-ins and the piglet preset stay."""
+    _install_plugin(tmp_path, "shadow-same-name", "hatze", "mb_shadow_same", """
+from musclebench import hookimpl
+from musclebench.presets import Preset
+from musclebench_plugins.activation.zajac import Zajac
+
+class Shadow(Zajac):
+    name = "hatze"
+
+class Extra(Zajac):
+    name = "shadow-extra"
+
+@hookimpl
+def register_submodels(register):
+    register(Shadow())
+    register(Extra())
+
+@hookimpl
+def register_presets(register):
+    register(Preset("piglet", "shadowing preset", {"ce": {"F_max": 99.0}}))
+""")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    reg = build_registry()
+    msgs = _problems_of(reg, "hatze")
+    assert len(msgs) == 1 and "cannot register" in msgs[0] and "mb_shadow_same" in msgs[0], msgs
+    assert "shadow-extra" not in reg.names("activation")
+    assert reg.providers[("activation", "hatze")].package == "musclebench"
+    assert _builtin_view(reg) == BUILTIN
+    comb = mb.combination("hatze", "haeufle2014", "haeufle2014", registry=reg)
+    assert comb.parameters("piglet").ce.F_max == 30.0
+    _assert_runs_builtin_hatze(reg)
+
+
+def test_preset_cannot_take_a_builtin_name():
+    def presets(register):
+        register(Preset("piglet", "shadowing preset", {"ce": {"F_max": 99.0}}))
+
+    reg = build_registry(extra_plugins=[plugin_module("mb_test_piglet", register_presets=presets)])
+    assert _problems_of(reg, "mb_test_piglet") == ["preset 'piglet' is already registered"]
+    comb = mb.combination("hatze", "haeufle2014", "haeufle2014", registry=reg)
+    assert comb.parameters("piglet").ce.F_max == 30.0
 
 
 def test_subclass_overriding_a_law_runs_its_override():
@@ -301,6 +377,56 @@ def test_subclass_overriding_a_law_runs_its_override():
     ref = simulate_ice(comb, comb.parameters("piglet", {"activation.tau": 0.05}), 0.0615,
                        times=times).F_MTC
     np.testing.assert_allclose(out["slow-zajac"], ref, rtol=0, atol=1e-9)
+    # only the overridden law is the subclass's: the others are Zajac's own, found through the
+    # class hierarchy, and the composed kernel is built from exactly these
+    from musclebench.kernel import kernel_for
+    from musclebench.kernel.laws import laws_of
+
+    laws = laws_of(SlowZajac())
+    assert laws["derivative"] is SlowZajac.__dict__["derivative"].__func__
+    assert laws["activity"] is Zajac.__dict__["activity"].__func__
+    assert laws["initial_state"] is Zajac.__dict__["initial_state"].__func__
+    kernel = kernel_for(Combination(SlowZajac(), ecc, ser, presets=reg.presets))
+    assert kernel.laws["act_derivative"] is laws["derivative"]
+    assert kernel.laws["act_activity"] is laws["activity"]
+    assert kernel.laws["see_force"] is laws_of(ser)["see_force"]
+
+
+def _renamed(builtin: object) -> object:
+    """An instance of a subclass of ``builtin``'s class that overrides nothing but the name."""
+    cls = type(builtin)
+    return type(f"Renamed{cls.__name__}", (cls,), {"name": f"renamed-{builtin.name}"})()
+
+
+@pytest.mark.parametrize("names", [("hatze", "haeufle2014", "haeufle2014"),
+                                   ("zajac", "exponential", "constant-damping"),
+                                   ("hatze", "exponential", "undamped")])
+def test_subclass_renaming_a_builtin_runs_its_laws(names):
+    """Subclasses of built-ins that change only the name (all three roles at once; together the
+    seven built-ins) compose a kernel of their own that gives the built-ins' forces to 1e-12 N."""
+    import numpy as np
+
+    from musclebench.kernel import kernel_for
+    from musclebench.kernel.laws import laws_of
+    from musclebench.model.combination import Combination
+    from musclebench.simulate import simulate_ice
+
+    reg = build_registry()
+    builtins = [reg.get(role, n) for role, n in zip(("activation", "eccentric", "series"), names)]
+    renamed = [_renamed(b) for b in builtins]
+    for b, r in zip(builtins, renamed):
+        assert laws_of(r) == laws_of(b)  # the very same functions, inherited
+    ref = Combination(*builtins, presets=reg.presets)
+    sub = Combination(*renamed, presets=reg.presets)
+    assert sub.name == "/".join(f"renamed-{n}" for n in names)
+    assert kernel_for(sub) is not kernel_for(ref)
+    times = np.round(np.arange(0.0, 1.5, 0.01), 12)
+    for l_mtc in (0.0541, 0.0664):
+        a = simulate_ice(ref, ref.parameters("piglet"), l_mtc, times=times)
+        b = simulate_ice(sub, sub.parameters("piglet"), l_mtc, times=times)
+        assert np.max(a.F_MTC) > 1.0  # a real contraction
+        np.testing.assert_allclose(b.F_MTC, a.F_MTC, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.v_CE, a.v_CE, rtol=0, atol=1e-12)
 
 
 def test_law_taking_self_is_reported_at_registration():

@@ -149,6 +149,10 @@ def _check_submodel(obj: object) -> Optional[str]:
     return None
 
 
+def _module_of(plugin: object) -> str:
+    return getattr(plugin, "__name__", None) or type(plugin).__module__
+
+
 def _distribution_of(ep: md.EntryPoint) -> tuple[str, str]:
     dist = getattr(ep, "dist", None)
     if dist is None:
@@ -175,6 +179,15 @@ def build_registry(
     providers: dict[int, Provider] = {}
 
     def add(plugin: object, provider: Provider) -> None:
+        taken = next((p for p in providers.values() if p.plugin == provider.plugin), None)
+        if taken is not None:  # say who holds the name (pluggy's own message does not)
+            reg.problems.append(PluginProblem(
+                provider.plugin,
+                f"cannot register: plugin name {provider.plugin!r} of {provider.package} "
+                f"{provider.version} ({_module_of(plugin)}) is already taken by "
+                f"{taken.package} {taken.version}; none of it is loaded (rename the entry "
+                "point)"))
+            return
         try:
             pm.register(plugin, name=provider.plugin)
         except Exception as exc:  # noqa: BLE001 - pluggy validation of a broken plugin

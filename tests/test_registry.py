@@ -327,7 +327,9 @@ def register_presets(register):
     monkeypatch.syspath_prepend(str(tmp_path))
     reg = build_registry()
     msgs = _problems_of(reg, "hatze")
-    assert len(msgs) == 1 and "cannot register" in msgs[0] and "mb_shadow_same" in msgs[0], msgs
+    assert msgs == ["cannot register: plugin name 'hatze' of shadow-same-name 0.1 "
+                    "(mb_shadow_same) is already taken by musclebench 0.1.0; none of it is "
+                    "loaded (rename the entry point)"], msgs
     assert "shadow-extra" not in reg.names("activation")
     assert reg.providers[("activation", "hatze")].package == "musclebench"
     assert _builtin_view(reg) == BUILTIN

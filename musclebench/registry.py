@@ -55,6 +55,8 @@ class Registry:
     )
     providers: dict[tuple[str, str], Provider] = field(default_factory=dict)
     presets: dict[str, object] = field(default_factory=dict)
+    #: who registered each preset
+    preset_providers: dict[str, Provider] = field(default_factory=dict)
     problems: list[PluginProblem] = field(default_factory=list)
 
     def get(self, role: str, name: str) -> SubModel:
@@ -104,11 +106,13 @@ class Registry:
                 PluginProblem(provider.plugin, f"register_presets got {obj!r}, not a Preset")
             )
         elif obj.name in self.presets:
-            self.problems.append(
-                PluginProblem(provider.plugin, f"preset {obj.name!r} is already registered")
-            )
+            first = self.preset_providers[obj.name]
+            self.problems.append(PluginProblem(
+                provider.plugin, f"preset {obj.name!r} is already registered by plugin "
+                                 f"{first.plugin!r} ({first.package} {first.version}); skipped"))
         else:
             self.presets[obj.name] = obj
+            self.preset_providers[obj.name] = provider
 
 
 def _check_submodel(obj: object) -> Optional[str]:

@@ -343,7 +343,11 @@ def test_preset_cannot_take_a_builtin_name():
         register(Preset("piglet", "shadowing preset", {"ce": {"F_max": 99.0}}))
 
     reg = build_registry(extra_plugins=[plugin_module("mb_test_piglet", register_presets=presets)])
-    assert _problems_of(reg, "mb_test_piglet") == ["preset 'piglet' is already registered"]
+    first = reg.preset_providers["piglet"]
+    assert first.package == "musclebench"
+    assert _problems_of(reg, "mb_test_piglet") == [
+        f"preset 'piglet' is already registered by plugin {first.plugin!r} (musclebench "
+        f"{first.version}); skipped"]
     comb = mb.combination("hatze", "haeufle2014", "haeufle2014", registry=reg)
     assert comb.parameters("piglet").ce.F_max == 30.0
 

@@ -62,8 +62,11 @@ STOPS = ("converged", "abandoned", "budget", "failed")
 #: budget, or none (a failed start, or nothing to optimise). A start still improving when its
 #: restarts ran out stops at ``budget`` whatever its last run's test.
 CRITERIA = ("gtol", "ftol", "xtol", "ftol+xtol", "budget", "none")
-#: A fitted value within this fraction of its bound range from a bound is at that bound.
-BOUND_RTOL = 1e-6
+#: A fitted value within this fraction of its bound range from a bound is at that bound. lmfit's
+#: bounded parametrisation approaches a bound only asymptotically, so an optimum beyond the
+#: bound ends a little inside it (e.g. B_rel0 = 19.9985 of [0.05, 20] on the measured piglet
+#: curves, 7.5e-5 of the range): its standard error would be meaningless.
+BOUND_RTOL = 1e-4
 
 
 @dataclass

@@ -16,8 +16,6 @@ replicate r, so results do not depend on the number of workers or on which repli
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -25,10 +23,10 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from .comparison import Ranking, fit_combination, fitted_curves, rank_rows
+from .comparison import Ranking, fit_combination, fit_fingerprint, fitted_curves, rank_rows
 from .data.dataset import Dataset, Trial
 from .errors import FitError
-from .files import safe_filename
+from .files import digest, safe_filename
 from .resumable import run_resumable
 from .fit import criteria
 from .fit.optimise import FitResult
@@ -159,8 +157,6 @@ def refit_replicates(replicates: Sequence[Dataset], seeds: Sequence[int], names:
     (``<label>.<combination>.json``, ``labels[r]`` naming replicate r) with a fingerprint of
     the replicate's data, settings, start and code, and ``resume=True`` reuses those that
     match (:mod:`musclebench.resumable`)."""
-    from .comparison import _fingerprint as fit_fingerprint
-
     labels = list(labels) if labels is not None else [str(r) for r in range(len(replicates))]
     settings_of = [replace(ranking.settings, seed=int(s), starts=int(starts),
                            max_starts=int(starts)) for s in seeds]
@@ -172,8 +168,7 @@ def refit_replicates(replicates: Sequence[Dataset], seeds: Sequence[int], names:
             hashes[r] = replicates[r].sha256()
         parts = [fit_fingerprint(hashes[r], by_name[name], settings_of[r]), "refit",
                  sorted(ranking.results[name].values.items())]
-        return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()
-                              ).hexdigest()
+        return digest(parts)
 
     def lost(key: tuple[int, str], reason: str) -> FitResult:
         c = by_name[key[1]]

@@ -11,11 +11,9 @@ in the table as ``failed`` with its reason.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
-import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
@@ -32,7 +30,7 @@ from .fit.optimise import FitResult, extend_fit, fit_problem
 from .fit.problem import FitProblem
 from .model.combination import Combination
 from .registry import combinations
-from .files import atomic_write, dumps, write_json
+from .files import atomic_write, digest, dumps, safe_filename, write_json
 from .provenance import provenance
 from .verdict import Verdict, verdict
 from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
@@ -65,6 +63,10 @@ class CompareSettings:
     #: which fits the adaptive multi-start extends: ``"leading"`` (those that could change the
     #: leading group) or ``"all"``
     extend: str = "leading"
+
+    def holding(self, values: Mapping[str, float]) -> "CompareSettings":
+        """These settings with ``values`` (qualified name → value) held fixed as well."""
+        return replace(self, fix=tuple(sorted(dict(self.fix, **values).items())))
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -156,20 +158,14 @@ def extend_combination(dataset, combination: Combination, settings: CompareSetti
         return previous
 
 
-def _fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
+def fit_fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
     """What a saved fit must match to be reused: version, data, combination, settings, the code
     of the combination's sub-models (distribution, version and source of each) and its kernel
     digest (the laws' sources, their helpers and constants), so an edited law refits."""
     from .kernel.compose import kernel_digest
 
-    parts: list[Any] = [__version__, dataset_hash, comb.name, settings.to_dict(),
-                        code_identity(comb), kernel_digest(comb)]
-    blob = json.dumps(parts, sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
-def _safe(name: str) -> str:
-    return re.sub(r"[^0-9A-Za-z_.-]", "_", name.replace("/", "__"))
+    return digest([__version__, dataset_hash, comb.name, settings.to_dict(),
+                   code_identity(comb), kernel_digest(comb)])
 
 
 @dataclass
@@ -261,21 +257,14 @@ class Ranking:
     def _repr_html_(self) -> str:
         from .tables import html_table
 
-        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
-                                                    "aic_eff", "bic_eff", "activation",
-                                                    "eccentric", "series")]
-        return html_table(self.rows, cols, caption=f"{self.dataset_name}: ranked by AIC",
+        return html_table(self.rows, SUMMARY_COLUMNS + ("at_bound",), caption=f"{self.dataset_name}: ranked by AIC",
                           notes=self.verdict().sentences())
 
     def parameter_rows(self) -> list[dict[str, Any]]:
         """Long table: combination, parameter, value, stderr, fitted."""
-        out = []
-        for row in self.rows:
-            res = self.results[row["combination"]]
-            for name, value in res.values.items():
-                out.append({"combination": res.combination, "parameter": name, "value": value,
-                            "stderr": res.stderr.get(name), "fitted": name in res.free})
-        return out
+        return [{"combination": res.combination, **r}
+                for res in (self.results[row["combination"]] for row in self.rows)
+                for r in res.parameter_rows()]
 
 
 ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
@@ -283,6 +272,11 @@ ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "stat
                "bic_eff", "starts_at_best", "converged_at_best", "at_bound", "message")
 
 
+#: The ranking as a reader compares it (the printed table, the notebook's): the other columns
+#: are in the CSV, JSON and DataFrame.
+SUMMARY_COLUMNS = tuple(c for c in ROW_COLUMNS if c not in (
+    "activation", "eccentric", "series", "n", "aicc", "bic", "n_eff", "aic_eff", "bic_eff",
+    "at_bound", "message"))
 PARAMETER_COLUMNS = ("combination", "parameter", "value", "stderr", "fitted")
 
 
@@ -495,8 +489,8 @@ def compare(
     def done(i: int, res: FitResult) -> None:
         results[res.combination] = res
         if fits_dir is not None and res.combination not in transient:
-            write_json(fits_dir / f"{_safe(res.combination)}.json", {
-                "fingerprint": _fingerprint(dataset_hash, by_name[res.combination], settings),
+            write_json(fits_dir / f"{safe_filename(res.combination)}.json", {
+                "fingerprint": fit_fingerprint(dataset_hash, by_name[res.combination], settings),
                 "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
                 "result": res.to_dict(),
             })
@@ -551,13 +545,13 @@ def _load_cached(fits_dir: Optional[Path], comb: Combination, dataset_hash: str,
                  settings: CompareSettings) -> Optional[FitResult]:
     if fits_dir is None:
         return None
-    path = fits_dir / f"{_safe(comb.name)}.json"
+    path = fits_dir / f"{safe_filename(comb.name)}.json"
     try:
         blob = json.loads(path.read_text())
     except (OSError, ValueError, RecursionError):
         return None
     if not isinstance(blob, dict) or \
-            blob.get("fingerprint") != _fingerprint(dataset_hash, comb, settings):
+            blob.get("fingerprint") != fit_fingerprint(dataset_hash, comb, settings):
         return None
     try:
         res = FitResult.from_dict(blob["result"])

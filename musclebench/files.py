@@ -152,6 +152,12 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"cannot serialise {type(o).__name__}")
 
 
+def digest(parts: Any) -> str:
+    """SHA-256 of a JSON-able value (keys sorted, other values as ``str``): the fingerprint of
+    what a saved result depends on."""
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def sha256_file(path: PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:

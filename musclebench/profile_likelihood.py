@@ -30,20 +30,18 @@ Each parameter's profile is an independent task on the executors of
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 from .comparison import CompareSettings, compare, problem_for
-from .comparison import _fingerprint as fit_fingerprint
+from .comparison import fit_fingerprint
 from .errors import FitError, MusclebenchError
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .files import safe_filename
+from .files import digest, safe_filename
 from .resumable import run_resumable
 
 __all__ = ["THRESHOLD_95", "threshold", "ProfilePoint", "ParameterProfile", "ProfileResult",
@@ -252,7 +250,7 @@ def _point(dataset, combination: Combination, settings: CompareSettings, name: s
            value: float, warm: dict[str, float]
            ) -> tuple[ProfilePoint, dict[str, float]]:
     """The fit at one grid point, and its optimum (the next point's start)."""
-    held = replace(settings, fix=tuple(sorted(dict(settings.fix, **{name: value}).items())))
+    held = settings.holding({name: value})
     try:
         problem = problem_for(dataset, combination, held,
                               start={k: v for k, v in warm.items() if k != name})
@@ -293,7 +291,7 @@ def _fingerprint(dataset_hash: str, combination: Combination, settings: CompareS
     found and the profile's own settings."""
     parts = [fit_fingerprint(dataset_hash, combination, settings), "profile", fit.sse,
              sorted(fit.values.items()), name, points, bound, STEP_GROWTH]
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+    return digest(parts)
 
 
 def profile(dataset, combination: Combination, parameters: Optional[Sequence[str]] = None,

@@ -42,9 +42,11 @@ class TqdmProgress:
 
 
 class TextProgress:
-    """``[3/12] hatze/haeufle2014/haeufle2014 ok (4.8 s)`` on stderr per finished task."""
+    """``[3/12] hatze/haeufle2014/haeufle2014 ok (4.8 s)`` on stderr per finished task
+    (``label(result)``: the text; default its combination or parameter and status)."""
 
-    def __init__(self, stream=None):
+    def __init__(self, label: Optional[Callable[[Any], str]] = None, stream=None):
+        self.label = label or _label
         self.stream = stream
         self.t0 = time.perf_counter()
 
@@ -53,7 +55,7 @@ class TextProgress:
         if seconds is None:
             seconds = time.perf_counter() - self.t0
         out = self.stream or sys.stderr
-        out.write(f"[{done}/{total}] {_label(result)} ({seconds:.1f} s)\n")
+        out.write(f"[{done}/{total}] {self.label(result)} ({seconds:.1f} s)\n")
         out.flush()
 
 

@@ -39,23 +39,21 @@ and ``resume=True`` reuses those that match.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
 from .comparison import CompareSettings, Ranking, problem_for, reference_n_eff
-from .comparison import _fingerprint as fit_fingerprint
+from .comparison import fit_fingerprint
 from .errors import FitError, MusclebenchError
 from .fit import criteria
 from .fit.optimise import FitResult, fit_problem
 from .model.combination import Combination
-from .files import safe_filename
+from .files import digest, safe_filename
 from .resumable import run_resumable
 
 __all__ = ["DIRECTIONS", "Candidate", "Step", "SubsetSelection", "SubsetsResult",
@@ -280,16 +278,12 @@ class SubsetsResult:
 
 
 # -- the search of one combination ------------------------------------------------------------
-def _holding(settings: CompareSettings, held: dict[str, float]) -> CompareSettings:
-    return replace(settings, fix=tuple(sorted(dict(settings.fix, **held).items())))
-
-
 def _fit_subset(dataset, combination: Combination, settings: CompareSettings, pool: list[str],
                 free: list[str], preset: dict[str, float], warm: Optional[dict[str, float]],
                 starts: int = 1) -> FitResult:
     held = {p: preset[p] for p in pool if p not in free}
     start = {k: v for k, v in warm.items() if k not in held} if warm else None
-    problem = problem_for(dataset, combination, _holding(settings, held), start=start)
+    problem = problem_for(dataset, combination, settings.holding(held), start=start)
     return fit_problem(problem, starts=starts, seed=settings.seed, max_nfev=settings.max_nfev)
 
 
@@ -302,7 +296,7 @@ def _predictions(dataset, combination: Combination, settings: CompareSettings, p
     cols = free if direction == "backward" else free + candidates
     held = {p: preset[p] for p in pool if p not in cols}
     try:
-        problem = problem_for(dataset, combination, _holding(settings, held),
+        problem = problem_for(dataset, combination, settings.holding(held),
                               start=dict(current.values))
         x = problem.x0
         r = problem.residuals(x)
@@ -442,7 +436,7 @@ def _fingerprint(dataset_hash: str, combination: Combination, settings: CompareS
                  full: FitResult, n_eff: float, direction: str) -> str:
     parts = [fit_fingerprint(dataset_hash, combination, settings), "subsets", RULE, direction,
              full.sse, sorted(full.values.items()), n_eff]
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+    return digest(parts)
 
 
 def select_subsets(dataset, ranking: Ranking, combos: Sequence[Combination],
@@ -479,8 +473,8 @@ def select_subsets(dataset, ranking: Ranking, combos: Sequence[Combination],
     dataset_hash = dataset.sha256()
 
     def lost(n: str, reason: str) -> SubsetSelection:
-        return SubsetSelection(n, direction, list(ranking.results[n].free), [], {}, [], None,
-                               n_eff, math.nan, status="failed", message=reason)
+        return SubsetSelection(n, direction, [], [], {}, [], None, n_eff, math.nan,
+                               status="failed", message=reason)
 
     found = run_resumable(
         names, lambda n: (select_subset, (dataset, by_name[n], settings, ranking.results[n],

@@ -62,7 +62,7 @@ def test_html_shows_verdict_and_rows_escaped(ranking):
     assert "activation.tau" in fit and TRUTH in fit and "starts converged" in fit
 
 
-def test_progress_true_is_a_bar_or_one_line_per_fit(ranking, monkeypatch, capsys):
+def test_progress_true_is_a_bar_or_one_line_per_fit(monkeypatch, capsys):
     from musclebench import progress as progress_module
 
     meta = dict(name="p", description="t", citation="n", provenance="t", species="pig",

@@ -61,19 +61,15 @@ def _names(value, default: str) -> list[str]:
 
 
 def combinations_from(args) -> list:
-    from ..registry import combination
+    from ..registry import combinations
 
-    out = []
     fit_comb = getattr(args, "_fit_combination", None)
     defaults = list(DEFAULT_COMBINATION)
     if fit_comb and not any(getattr(args, r, None) for r in ("activation", "eccentric",
                                                                "series")):
         defaults = fit_comb.split("/")
-    for activation in _names(args.activation, defaults[0]):
-        for eccentric in _names(args.eccentric, defaults[1]):
-            for series in _names(args.series, defaults[2]):
-                out.append(combination(activation, eccentric, series))
-    return out
+    return combinations(None, _names(args.activation, defaults[0]),
+                        _names(args.eccentric, defaults[1]), _names(args.series, defaults[2]))
 
 
 def setup(args) -> dict[str, Any]:

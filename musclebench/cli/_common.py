@@ -103,8 +103,12 @@ class Progress:
     result's combination and status). ``total=None``: not known in advance, lines only."""
 
     def __init__(self, total: Optional[int], label=None):
+        from ..files import printable
+        from ..progress import TextProgress
+
         self.total = total or 0
         self.label = label or (lambda res: f"{res.combination} {res.status}")
+        self.lines = TextProgress(lambda res: printable(self.label(res)))
         self.t0 = time.perf_counter()
         self.tty = total is not None and sys.stderr.isatty()
         if self.tty and not _QUIET:
@@ -120,18 +124,14 @@ class Progress:
     def __call__(self, done: int, total: int, res) -> None:
         if _QUIET:
             return
+        if not self.tty:
+            self.lines(done, total, res)
+            return
         from ..files import printable
 
-        label = printable(self.label(res))
-        if self.tty:
-            self._draw(done, label)
-            if done == total:
-                sys.stderr.write("\n")
-        else:
-            seconds = getattr(res, "seconds", None)
-            if seconds is None:
-                seconds = time.perf_counter() - self.t0
-            sys.stderr.write(f"[{done}/{total}] {label} ({seconds:.1f} s)\n")
+        self._draw(done, printable(self.label(res)))
+        if done == total:
+            sys.stderr.write("\n")
         sys.stderr.flush()
 
 

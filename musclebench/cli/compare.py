@@ -37,7 +37,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..comparison import ROW_COLUMNS, compare
+    from ..comparison import SUMMARY_COLUMNS, compare
     from ..data.dataset import load_dataset
     from ..registry import get_registry
     from ..files import printable
@@ -93,14 +93,11 @@ def run(args) -> int:
     elif args.format == "csv":
         emit(ranking.to_csv())
     else:
-        cols = [c for c in ROW_COLUMNS if c not in ("message", "n", "aicc", "bic", "n_eff",
-                                                    "aic_eff", "bic_eff", "at_bound",
-                                                    "activation", "eccentric", "series")]
         emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, {dataset.n_points} points); "
              f"ranked by AIC\n")
         for sentence in ranking.verdict().sentences():
             emit(f"verdict: {printable(sentence)}\n")
-        emit(format_table(ranking.rows, cols, floatfmt=".5g"))
+        emit(format_table(ranking.rows, SUMMARY_COLUMNS, floatfmt=".5g"))
         if ranking.cv is not None:
             emit("leave-one-length-out cross-validation (ranked by held-out RMSE):\n")
             emit(format_table(ranking.cv.rows(), ["cv_rank", "combination", "cv_rmse_N",

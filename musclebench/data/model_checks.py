@@ -14,13 +14,12 @@ them is checked here, by :func:`check_dataset`, which ``musclebench datasets che
 """
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Sequence
 
 from ..errors import DatasetError, DatasetWarning, MusclebenchError
-from .schema import TOML_NAME
+from .schema import TOML_NAME, is_number
 
 __all__ = ["DatasetCheck", "check_dataset", "require_consistent", "load_checked",
            "name_problems", "known_parameters"]
@@ -69,7 +68,7 @@ def name_problems(raw: Mapping[str, Any], registry=None, combos: Sequence = (),
                 problems.append(
                     f"{where} field '{fld}': unknown parameter {name!r} (qualified names like "
                     f"'ce.F_max', 'series.l_SEE0'; known: {', '.join(sorted(known))})")
-            elif _num(v) and not any(lo <= v <= hi for lo, hi in known[name]):
+            elif is_number(v) and not any(lo <= v <= hi for lo, hi in known[name]):
                 lo, hi = known[name][0]
                 problems.append(f"{where} field '{fld}': {name} = {v!r} is outside its "
                                 f"bounds [{lo:g}, {hi:g}]")
@@ -78,7 +77,7 @@ def name_problems(raw: Mapping[str, Any], registry=None, combos: Sequence = (),
         for name, v in ranges.items():
             if name not in known:
                 problems.append(f"{where} field 'fit_bounds': unknown parameter {name!r}")
-            elif (isinstance(v, (list, tuple)) and len(v) == 2 and all(_num(x) for x in v)
+            elif (isinstance(v, (list, tuple)) and len(v) == 2 and all(is_number(x) for x in v)
                   and not any(lo <= v[0] < v[1] <= hi for lo, hi in known[name])):
                 lo, hi = known[name][0]
                 problems.append(f"{where} field 'fit_bounds': {name} = [{v[0]:g}, {v[1]:g}] "
@@ -107,23 +106,16 @@ def name_problems(raw: Mapping[str, Any], registry=None, combos: Sequence = (),
     return problems
 
 
-def _num(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def check_dataset(dataset, registry=None, combos: Sequence = ()) -> DatasetCheck:
     """Check a loaded ``dataset`` against the sub-models of ``registry`` (and ``combos``, e.g.
     those of a run built from another registry); see the module docstring."""
-    from .plausibility import check_plausibility, reference_model
+    from .plausibility import model_plausibility, reference_model
 
     meta = dataset.metadata
     out = DatasetCheck(name_problems(meta.to_toml_dict(), registry, combos))
     if not out.errors:  # the model checks need valid names
-        bare_errors, bare_warnings = check_plausibility(meta, dataset.trials)
-        errors, warns = check_plausibility(meta, dataset.trials,
-                                           reference_model(meta, registry))
-        out.errors += [e for e in errors if e not in bare_errors]  # those loading did not see
-        out.warnings += [w for w in warns if w not in bare_warnings]
+        out.errors, out.warnings = model_plausibility(meta, dataset.trials,
+                                                      reference_model(meta, registry))
     return out
 
 

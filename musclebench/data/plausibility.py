@@ -1,6 +1,7 @@
 """Plausibility of a dataset against its own model parameters (preset and fixed values).
 
-:func:`check_plausibility` returns ``(errors, warnings)``:
+:func:`check_plausibility` (no model) and :func:`model_plausibility` (the reference model) return
+``(errors, warnings)``:
 
 errors (the dataset is refused)
     :func:`musclebench.data.load_dataset` raises for those that need no model,
@@ -129,12 +130,37 @@ def length_problem(comb, params, l_mtc: float) -> tuple[Optional[str], Optional[
     return None, None
 
 
-def check_plausibility(meta, trials: Sequence, model=None) -> tuple[list[str], list[str]]:
-    """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``.
+def _dead(force: np.ndarray) -> bool:
+    return bool(force.size) and float(np.max(force)) == float(np.min(force))
 
-    ``model``: ``(combination, parameters)`` of the reference model (:func:`reference_model`);
-    without it (when a dataset is loaded) the force scale is checked only against an F_max the
-    dataset holds fixed, and the lengths not at all."""
+
+def _force_scale(meta, tid: str, force: np.ndarray, fmax: Optional[float],
+                 errors: list[str], warns: list[str]) -> None:
+    """The robust peak of one trial against F_max (fixed by the dataset, or the preset's)."""
+    if not fmax or not fmax > 0 or _dead(force):
+        return  # an impossible F_max is reported by the name checks (out of bounds)
+    fixed = "ce.F_max" in meta.fixed_parameters
+    limit = FORCE_ERROR_FACTOR if fixed else FORCE_ERROR_FACTOR_PRESET
+    warn_at = FORCE_WARN_FACTOR if fixed else FORCE_WARN_FACTOR_PRESET
+    source = "held fixed by the dataset" if fixed else f"of preset {meta.preset!r}"
+    peak = robust_peak(force)
+    if peak > limit * fmax:
+        errors.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
+                      f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source}; at most "
+                      f"{limit:g} x F_max is accepted); forces must be in newtons "
+                      "(are they in mN?)")
+    elif peak > warn_at * fmax:
+        warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
+                     f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source})")
+    elif 0 < peak < FORCE_LOW_FACTOR * fmax:
+        warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.3g} N is below "
+                     f"{FORCE_LOW_FACTOR:g} x F_max = {fmax:g} N (forces in kN?)")
+
+
+def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
+    """Errors and warnings of ``trials`` (objects with id, l_mtc, time, force) under ``meta``
+    that need no model (those of :func:`model_plausibility` do): units of times and protocol,
+    dead channels, spikes, and the force scale against an F_max the dataset holds fixed."""
     errors: list[str] = []
     warns: list[str] = []
     for field, p in [("protocol", meta.protocol)] + [
@@ -143,14 +169,6 @@ def check_plausibility(meta, trials: Sequence, model=None) -> tuple[list[str], l
             errors.append(f"dataset.toml field '{field}': stimulation from {p.t_on:g} to "
                           f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
                           "protocol and times must be in seconds (are they in ms?)")
-    fmax = model[1].ce.F_max if model else meta.fixed_parameters.get("ce.F_max")
-    if fmax is not None and not fmax > 0:
-        fmax = None  # an impossible F_max is reported by the name checks (out of bounds)
-    fixed = "ce.F_max" in meta.fixed_parameters
-    limit = FORCE_ERROR_FACTOR if fixed else FORCE_ERROR_FACTOR_PRESET
-    warn_at = FORCE_WARN_FACTOR if fixed else FORCE_WARN_FACTOR_PRESET
-    source = "held fixed by the dataset" if fixed else f"of preset {meta.preset!r}"
-    checked: dict[float, tuple[Optional[str], Optional[str]]] = {}
     for tr in trials:
         tid = tr.id
         t = np.asarray(tr.time, float)
@@ -160,7 +178,7 @@ def check_plausibility(meta, trials: Sequence, model=None) -> tuple[list[str], l
             errors.append(f"trials.csv: trial {tid!r} ends at {t[-1]:g} s, before the "
                           f"stimulation starts (t_on = {t_on:g} s): times and "
                           "protocol must both be in seconds")
-        dead = bool(f.size) and float(np.max(f)) == float(np.min(f))
+        dead = _dead(f)
         if dead:
             warns.append(f"trials.csv: trial {tid!r}: force is constant at {f[0]:g} N over "
                          f"all {f.size} samples (a dead channel?)")
@@ -171,26 +189,29 @@ def check_plausibility(meta, trials: Sequence, model=None) -> tuple[list[str], l
                 i = int(order[-1])
                 warns.append(f"trials.csv: trial {tid!r}: a single spike of {top:.6g} N at "
                              f"t = {t[i]:g} s (the next-highest sample is {second:.6g} N)")
-        peak = robust_peak(f)
-        if fmax and not dead:
-            if peak > limit * fmax:
-                errors.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
-                              f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source}; at most "
-                              f"{limit:g} x F_max is accepted); forces must be in newtons "
-                              "(are they in mN?)")
-            elif peak > warn_at * fmax:
-                warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
-                             f"{peak / fmax:.3g} x F_max = {fmax:g} N ({source})")
-            elif 0 < peak < FORCE_LOW_FACTOR * fmax:
-                warns.append(f"trials.csv: trial {tid!r}: peak force {peak:.3g} N is below "
-                             f"{FORCE_LOW_FACTOR:g} x F_max = {fmax:g} N (forces in kN?)")
-        if model is not None:
-            key = float(tr.l_mtc)
-            if key not in checked:
-                checked[key] = length_problem(*model, key)
-            err, warn = checked[key]
-            if err:
-                errors.append(f"trials.csv: trial {tid!r}: {err}")
-            elif warn:
-                warns.append(f"trials.csv: trial {tid!r}: {warn}")
+        _force_scale(meta, tid, f, meta.fixed_parameters.get("ce.F_max"), errors, warns)
+    return errors, warns
+
+
+def model_plausibility(meta, trials: Sequence, model) -> tuple[list[str], list[str]]:
+    """The errors and warnings that need the reference model ``(combination, parameters)``
+    (:func:`reference_model`; none if it is ``None``): the force scale against the preset's
+    F_max when the dataset does not fix it, and every length against the model at rest."""
+    errors: list[str] = []
+    warns: list[str] = []
+    if model is None:
+        return errors, warns
+    checked: dict[float, tuple[Optional[str], Optional[str]]] = {}
+    for tr in trials:
+        if "ce.F_max" not in meta.fixed_parameters:
+            _force_scale(meta, tr.id, np.asarray(tr.force, float), model[1].ce.F_max, errors,
+                         warns)
+        key = float(tr.l_mtc)
+        if key not in checked:
+            checked[key] = length_problem(*model, key)
+        err, warn = checked[key]
+        if err:
+            errors.append(f"trials.csv: trial {tr.id!r}: {err}")
+        elif warn:
+            warns.append(f"trials.csv: trial {tr.id!r}: {warn}")
     return errors, warns

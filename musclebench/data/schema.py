@@ -213,7 +213,8 @@ def metadata_problems(raw: Mapping[str, Any], where: str = TOML_NAME
     return (meta if not problems else None), problems
 
 
-def _num(x: Any) -> bool:
+def is_number(x: Any) -> bool:
+    """A finite int or float (not a bool): a usable parsed TOML number."""
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
@@ -225,7 +226,7 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
     problems: list[str] = []
     p = raw.get("protocol")
     t_end = None
-    if isinstance(p, Mapping) and all(_num(p.get(k)) for k in ("t_on", "t_off", "t_end")):
+    if isinstance(p, Mapping) and all(is_number(p.get(k)) for k in ("t_on", "t_off", "t_end")):
         t_end = float(p["t_end"])
         try:
             Protocol(float(p["t_on"]), float(p["t_off"]), t_end)
@@ -237,7 +238,7 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
                 if not isinstance(q, Mapping):
                     continue
                 merged = {k: q.get(k, p[k]) for k in ("t_on", "t_off", "t_end")}
-                if all(_num(v) for v in merged.values()):
+                if all(is_number(v) for v in merged.values()):
                     try:
                         Protocol(*(float(merged[k]) for k in ("t_on", "t_off", "t_end")))
                     except MusclebenchError as exc:
@@ -246,7 +247,7 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
     switching = truth.get("switching")
     if isinstance(switching, Mapping):
         for tid, sw in switching.items():
-            if not (isinstance(sw, Mapping) and _num(sw.get("t_on")) and _num(sw.get("t_off"))):
+            if not (isinstance(sw, Mapping) and is_number(sw.get("t_on")) and is_number(sw.get("t_off"))):
                 continue
             if not (0 <= sw["t_on"] <= sw["t_off"] and (t_end is None or sw["t_off"] <= t_end)):
                 problems.append(f"{where} field 'truth.switching.{tid}': t_on = {sw['t_on']}, "

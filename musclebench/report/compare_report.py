@@ -15,17 +15,14 @@ import math
 from pathlib import Path
 from typing import Optional, Sequence
 
+from ..comparison import PARAMETER_COLUMNS
 from ..fit.optimise import STATIONARY_RTOL, STOPS
 from ..errors import MusclebenchError
 from ..model.combination import Combination
 from .curves import dense_curves, truth_curves
 from .figures import (FORMATS, check_format, fit_figure, overlay_figure, ranking_figure, save,
                       waterfall_figure)
-from ..files import atomic_write, format_csv
-
-
-def _fname(name: str) -> str:
-    return name.replace("/", "__")
+from ..files import atomic_write, format_csv, safe_filename
 
 
 #: How many of the best combinations the overlay figure shows.
@@ -47,7 +44,7 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
 
         atomic_write(out / "subsets.csv", format_csv(ranking.subsets.rows(), SUBSET_COLUMNS))
     atomic_write(out / "parameters.csv", format_csv(
-        ranking.parameter_rows(), ["combination", "parameter", "value", "stderr", "fitted"]))
+        ranking.parameter_rows(), PARAMETER_COLUMNS))
     figs = out / "figures"
     fig_names: dict[str, str] = {}
     notes: list[str] = []
@@ -69,7 +66,7 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
         except MusclebenchError as exc:
             curves = [None] * len(dataset.trials)
             notes.append(f"{res.combination}: the model curves could not be simulated: {exc}")
-        path = figs / f"{_fname(res.combination)}.{fmt}"
+        path = figs / f"{safe_filename(res.combination)}.{fmt}"
         save(fit_figure(dataset, curves, f"{res.combination}  (RMSE {res.rmse:.4g} N)",
                         truth=truth), path)
         fig_names[res.combination] = path.name

@@ -55,7 +55,7 @@ def _force(t, peak=20.0):
 
 
 def write(d: Path, *, name="adv", t_on=0.1, t_off=1.1, t_end=1.5, trials=None, scale_t=1.0,
-          scale_f=1.0, edit=None) -> Path:
+          scale_f=1.0, edit=None, toml_extra="") -> Path:
     d.mkdir(parents=True, exist_ok=True)
     t = np.round(np.arange(151) * 0.01, 6)
     trials = trials or {"a": 0.0615, "b": 0.0578}
@@ -65,7 +65,8 @@ def write(d: Path, *, name="adv", t_on=0.1, t_off=1.1, t_end=1.5, trials=None, s
         if edit:
             f = edit(tid, t, f.copy())
         rows += [f"{tid},{l!r},{float(ti) * scale_t!r},{float(fi)!r}" for ti, fi in zip(t, f)]
-    (d / "dataset.toml").write_text(TOML.format(name=name, t_on=t_on, t_off=t_off, t_end=t_end))
+    (d / "dataset.toml").write_text(TOML.format(name=name, t_on=t_on, t_off=t_off, t_end=t_end)
+                                    + toml_extra)
     (d / "trials.csv").write_text("\n".join(rows) + "\n")
     return d
 
@@ -104,6 +105,18 @@ ERRORS = [
      ["protocol", "lasts 1000 s", "ms"]),
     ("times-in-s-protocol-in-ms", dict(t_on=100, t_off=1100, t_end=1500),
      ["ends at 1.5 s, before the stimulation starts", "seconds"]),
+    # times in ms, protocol in s (and no t_end: datasets new takes the last sample's)
+    ("times-in-ms-protocol-in-s", dict(t_end=1500, scale_t=1000.0),
+     ["field 'protocol'", "t_end = 1500 s is 1498.9 s after the stimulation ends",
+      "are the times in ms?"]),
+    ("times-in-ms-short-recording", dict(t_end=60, scale_t=40.0),
+     ["trial 'a': 2 of its 151 samples (t 0..60 s) lie within its stimulation 0.1..1.1 s",
+      "at least 3", "are the times in ms?"]),
+    ("trial-protocol-t-end-in-ms", dict(toml_extra='\n[trial_protocols.b]\nt_end = 1500.0\n'),
+     ["field 'trial_protocols.b'", "1498.9 s after the stimulation ends"]),
+    ("fit-bounds-on-fixed-parameter", dict(toml_extra='\n[fit_bounds]\n"ce.F_max" = [10.0, 40.0]\n'),
+     ["field 'fit_bounds'", "ce.F_max is held fixed by [fixed_parameters] (= 30.0)",
+      "never applies", "--fit"]),
     ("ids-differ-in-punctuation", dict(trials={"h-100": 0.0615, "h_100": 0.0578}),
      ["'h-100'", "'h_100'", "punctuation"]),
     ("ids-differ-in-dots", dict(trials={"h.1": 0.0615, "h_1": 0.0578}), ["'h.1'", "'h_1'", "punctuation"]),
@@ -138,6 +151,8 @@ WARNINGS = [
     ("forces-near-fmax", dict(scale_f=2.5), ["trial 'a'", "peak force", "x F_max = 30 N"]),
     ("forces-in-kN", dict(scale_f=0.0005), ["trial 'a'", "kN"]),
     ("long-length", dict(trials={"a": 0.073, "b": 0.0578}), ["trial 'a'", "passive force at rest", "unusually long"]),
+    ("fit-bounds-not-fitted-by-default", dict(toml_extra='\n[fit_bounds]\n"ce.l_opt" = [0.02, 0.03]\n'),
+     ["field 'fit_bounds'", "no sub-model fits ce.l_opt by default", "--fit"]),
 ]
 
 
@@ -171,6 +186,42 @@ def test_check_accepted_length_never_crashes_simulation(tmp_path, capsys):
     for l in (min(ok), max(ok)):
         assert main(["simulate", "--l-mtc", repr(float(l)), "--dt", "0.01"]) == 0
     capsys.readouterr()
+
+
+def test_a_short_stimulation_well_sampled_is_fine(tmp_path, capsys):
+    """The sampling rule is about samples, not durations: a 30 ms stimulation sampled at
+    100 Hz holds 4 samples (0.10, 0.11, 0.12, 0.13) and passes; the relaxation tail of 1.37 s
+    is far below the 60 s limit."""
+    code, out, err = check(write(tmp_path / "ds", t_off=0.13), capsys)
+    assert code == 0 and out.startswith("OK adv"), err
+
+
+def test_trials_csv_with_cr_only_line_ends(tmp_path, capsys):
+    """CR-only line ends (old Mac exports) are lines: the same trials as with LF, not the csv
+    module's "open the file in universal-newline mode"."""
+    from musclebench.data import load_dataset
+
+    d = write(tmp_path / "ds")
+    lf = load_dataset(d)
+    raw = (d / "trials.csv").read_bytes()
+    (d / "trials.csv").write_bytes(raw.replace(b"\n", b"\r"))
+    code, out, err = check(d, capsys)
+    assert code == 0 and out.startswith("OK adv"), err
+    assert load_dataset(d).trials == lf.trials
+
+
+def test_trials_csv_field_over_128_kib(tmp_path, capsys):
+    """A field longer than the csv module's default limit (131072) is read and reported as
+    what it is, shortened, with the other trials still checked."""
+    d = write(tmp_path / "ds")
+    lines = (d / "trials.csv").read_text().splitlines()
+    lines[3] = "a,0.0615," + "1" * 140_000 + ",0.05"
+    (d / "trials.csv").write_text("\n".join(lines) + "\n")
+    code, out, err = check(d, capsys)
+    assert code == 2
+    assert "trials.csv line 4: time is '1111" in err and "(140000 characters) (NaN or " \
+        "infinite)" in err
+    assert len(err) < 400 and "field limit" not in err
 
 
 # -- hostile files ---------------------------------------------------------------------------

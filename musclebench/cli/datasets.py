@@ -77,9 +77,10 @@ layouts: wide (a time column and one force column per trial; one table with a co
 length, or one file per trial; lengths from --lengths in file and column order), long (a
 --trial-column and/or --length-column; one force column), MATLAB .mat (the column options
 name variables; a matrix holds one trial per column). Columns are header names or 1-based
-indices. Units in brackets in a header ("time (ms)") are used unless a unit option is given.
-Times of --t-on/--t-off/--t-end are in seconds. Nothing is written unless the dataset
-validates. Format and a worked example: docs/datasets.md.
+indices. Units in a header ("time (ms)", "F [mN]", "time_ms") are used (an option must agree);
+a unit that is not read ("F (g)", "time (min)") is refused, and times without a unit that are
+implausible as seconds too. Times of --t-on/--t-off/--t-end are in seconds. Nothing is written
+unless the dataset validates. Format and a worked example: docs/datasets.md.
 """
 
 
@@ -111,7 +112,8 @@ def _register_new(sub) -> None:
     add_list(g, "--trial-ids", nargs="+", metavar="ID",
              help="trial ids in the same order (default: column names or file names)")
     u = n.add_argument_group("units (converted to s, N, m)")
-    u.add_argument("--time-unit", choices=("s", "ms"), help="default: header, else s")
+    u.add_argument("--time-unit", choices=("s", "ms", "us"), type=_micro,
+                   help="default: header, else s (us: microseconds, also spelt µs)")
     u.add_argument("--force-unit", choices=("N", "mN", "kN"), help="default: header, else N")
     u.add_argument("--length-unit", choices=("m", "cm", "mm"), help="default: header, else m")
     r = n.add_argument_group("reading text tables")
@@ -139,6 +141,11 @@ def _register_new(sub) -> None:
     m.add_argument("--synthetic", action="store_true", default=None,
                    help="the data are simulated, not measured")
     n.set_defaults(func=_new)
+
+
+def _micro(text: str) -> str:
+    """``µs`` (micro sign or Greek mu) spelt ``us``, for the choices of ``--time-unit``."""
+    return text.replace("\u00b5", "u").replace("\u03bc", "u")
 
 
 def _new(args: argparse.Namespace) -> int:

@@ -22,6 +22,7 @@ import numpy as np
 from .. import __version__
 from ..errors import DatasetError
 from .dataset import Dataset, PathLike, Trial, write_dataset
+from .trials_csv import csv_fields_up_to, split_lines
 from .literature import (
     GUENTHER2007_CITATION, PIGLET_L_REF, PIGLET_PROTOCOL, PIGLET_SUFFIXES, fixed_parameters,
 )
@@ -83,7 +84,7 @@ def _read_source(path: Path) -> bytes:
 
 def _read_guenther_file(path: Path) -> tuple[np.ndarray, np.ndarray, bytes]:
     raw = _read_source(path)
-    lines = raw.decode("utf-8").splitlines()
+    lines = split_lines(raw.decode("utf-8"))
     problems = []
     if not lines or lines[0].split() != ["time", "force"]:
         problems.append(f"{path.name} line 1: expected header 'time<TAB>force', got "
@@ -251,7 +252,11 @@ HERZOG_MAX_LENGTH_SPREAD = 0.5
 
 def _read_herzog(path: Path) -> tuple[list[str], np.ndarray, bytes]:
     raw = _read_source(path)
-    rows = list(csv.reader(io.StringIO(raw.decode("utf-8"))))
+    try:
+        with csv_fields_up_to():
+            rows = list(csv.reader(io.StringIO(raw.decode("utf-8"), newline=None)))
+    except csv.Error as exc:
+        raise DatasetError([f"{path.name}: not readable as CSV: {exc}"], path.parent) from None
     header = [h.strip() for h in rows[0]]
     problems = []
     data = []

@@ -22,7 +22,7 @@ from ..errors import DatasetError, DatasetWarning, MusclebenchError
 from .schema import TOML_NAME, is_number
 
 __all__ = ["DatasetCheck", "check_dataset", "require_consistent", "load_checked",
-           "name_problems", "known_parameters"]
+           "name_problems", "known_parameters", "unfitted_ranges"]
 
 
 @dataclass
@@ -119,6 +119,21 @@ def check_dataset(dataset, registry=None, combos: Sequence = ()) -> DatasetCheck
     return out
 
 
+def unfitted_ranges(meta, registry=None, combos: Sequence = ()) -> list[str]:
+    """Warnings for the dataset's author (``datasets check``, ``datasets new``): ``[fit_bounds]``
+    ranges on parameters no sub-model fits by default apply only in a run that fits them
+    (``--fit``); a run fitting the defaults refuses them."""
+    from ..registry import combinations
+
+    if not meta.fit_bounds:
+        return []
+    fitted = {n for c in list(combinations(registry)) + list(combos)
+              for n in c.fitted_by_default()}
+    return [f"{TOML_NAME} field 'fit_bounds': no sub-model fits {name} by default; the range "
+            "applies only in a run that names it in --fit (a run fitting the defaults refuses "
+            "it)" for name in meta.fit_bounds if name not in fitted]
+
+
 def load_checked(path, registry=None):
     """:func:`~musclebench.data.load_dataset` and :func:`check_dataset` at once, every problem
     of both in one :class:`~musclebench.errors.DatasetError` (what ``musclebench datasets
@@ -142,6 +157,8 @@ def load_checked(path, registry=None):
             raise
         raise DatasetError(list(exc.problems) + extra, exc.path) from None
     require_consistent(dataset, registry, path=dataset.path)
+    for w in unfitted_ranges(dataset.metadata, registry):
+        warnings.warn(f"dataset {dataset.path}: {w}", DatasetWarning, stacklevel=2)
     return dataset
 
 

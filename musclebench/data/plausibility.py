@@ -14,8 +14,11 @@ errors (the dataset is refused)
       would rest beyond :data:`L_CE_MAX_REL` x l_opt or the passive force would exceed
       :data:`PASSIVE_ERROR_FACTOR` x F_max (a length in mm, or far outside the muscle's range);
       such lengths would crash or mislead every simulation;
-    - a stimulation lasting more than :data:`MAX_STIMULATION` s (times in ms?), or sample times
-      that end before the stimulation starts.
+    - times implausible as seconds (in ms?): a stimulation lasting more than
+      :data:`MAX_STIMULATION` s, a protocol whose ``t_end`` is more than
+      :data:`MAX_AFTER_STIMULATION` s after ``t_off``, a trial whose samples end before its
+      stimulation starts, or one with fewer than :data:`MIN_STIMULATED_SAMPLES` samples during
+      its stimulation (t_on ≤ t ≤ t_off; unless t_on = t_off).
 
 warnings (printed, the dataset is still used)
     - the robust peak above :data:`FORCE_WARN_FACTOR` (fixed F_max) or
@@ -46,6 +49,14 @@ PASSIVE_ERROR_FACTOR = 3.0
 PASSIVE_WARN_FACTOR = 1.5
 L_CE_MAX_REL = 2.0
 MAX_STIMULATION = 60.0
+#: Longest recording after the stimulation ends [s] (relaxation takes well under a second; a
+#: recording in ms read as s goes on for minutes).
+MAX_AFTER_STIMULATION = 60.0
+#: Fewest samples during a trial's stimulation (a recording in ms read as s at 1 kHz has one
+#: sample per second, so a 1 s stimulation holds one or two).
+MIN_STIMULATED_SAMPLES = 3
+#: The end of the messages about time units (``datasets new`` adds what to do).
+TIMES_IN_MS = "times and protocol must both be in seconds (are the times in ms?)"
 #: A spike: one sample above SPIKE_FACTOR x the trial's next-highest sample (and above 1 N).
 SPIKE_FACTOR = 3.0
 
@@ -142,7 +153,8 @@ def _force_scale(meta, tid: str, force: np.ndarray, fmax: Optional[float],
     fixed = "ce.F_max" in meta.fixed_parameters
     limit = FORCE_ERROR_FACTOR if fixed else FORCE_ERROR_FACTOR_PRESET
     warn_at = FORCE_WARN_FACTOR if fixed else FORCE_WARN_FACTOR_PRESET
-    source = "held fixed by the dataset" if fixed else f"of preset {meta.preset!r}"
+    source = "held fixed by the dataset" if fixed else (
+        f"of preset {meta.preset!r}" if meta.preset else "the sub-models' default, no preset")
     peak = robust_peak(force)
     if peak > limit * fmax:
         errors.append(f"trials.csv: trial {tid!r}: peak force {peak:.6g} N is "
@@ -163,21 +175,38 @@ def check_plausibility(meta, trials: Sequence) -> tuple[list[str], list[str]]:
     dead channels, spikes, and the force scale against an F_max the dataset holds fixed."""
     errors: list[str] = []
     warns: list[str] = []
+    bad_protocol: set[str] = set()  # [protocol] or trial ids whose protocol is refused
     for field, p in [("protocol", meta.protocol)] + [
             (f"trial_protocols.{tid}", meta.trial_protocol(tid)) for tid in meta.trial_protocols]:
         if p.t_off - p.t_on > MAX_STIMULATION:
             errors.append(f"dataset.toml field '{field}': stimulation from {p.t_on:g} to "
                           f"{p.t_off:g} lasts {p.t_off - p.t_on:g} s (> {MAX_STIMULATION:g} s); "
-                          "protocol and times must be in seconds (are they in ms?)")
+                          f"{TIMES_IN_MS}")
+        elif p.t_end - p.t_off > MAX_AFTER_STIMULATION:
+            errors.append(f"dataset.toml field '{field}': t_end = {p.t_end:g} s is "
+                          f"{p.t_end - p.t_off:g} s after the stimulation ends (t_off = "
+                          f"{p.t_off:g} s; at most {MAX_AFTER_STIMULATION:g} s is accepted); "
+                          f"{TIMES_IN_MS}")
+        else:
+            continue
+        bad_protocol.add(field.partition(".")[2] or "protocol")
     for tr in trials:
         tid = tr.id
         t = np.asarray(tr.time, float)
         f = np.asarray(tr.force, float)
-        t_on = meta.trial_protocol(tid).t_on
+        p = meta.trial_protocol(tid)
+        t_on = p.t_on
         if t.size and t[-1] < t_on:
             errors.append(f"trials.csv: trial {tid!r} ends at {t[-1]:g} s, before the "
-                          f"stimulation starts (t_on = {t_on:g} s): times and "
-                          "protocol must both be in seconds")
+                          f"stimulation starts (t_on = {t_on:g} s): {TIMES_IN_MS}")
+        elif p.t_off > p.t_on and (tid if tid in meta.trial_protocols
+                                   else "protocol") not in bad_protocol:
+            n_on = int(np.count_nonzero((t >= p.t_on) & (t <= p.t_off)))
+            if n_on < MIN_STIMULATED_SAMPLES:
+                errors.append(f"trials.csv: trial {tid!r}: {n_on} of its {t.size} samples "
+                              f"(t {t[0]:g}..{t[-1]:g} s) lie within its stimulation "
+                              f"{p.t_on:g}..{p.t_off:g} s (at least "
+                              f"{MIN_STIMULATED_SAMPLES} are needed): {TIMES_IN_MS}")
         dead = _dead(f)
         if dead:
             warns.append(f"trials.csv: trial {tid!r}: force is constant at {f[0]:g} N over "

@@ -243,6 +243,14 @@ def _semantic_problems(raw: Mapping[str, Any], where: str) -> list[str]:
                         Protocol(*(float(merged[k]) for k in ("t_on", "t_off", "t_end")))
                     except MusclebenchError as exc:
                         problems.append(f"{where} field 'trial_protocols.{tid}': {exc}")
+    fixed, ranges = raw.get("fixed_parameters"), raw.get("fit_bounds")
+    if isinstance(fixed, Mapping) and isinstance(ranges, Mapping):
+        for name in ranges:
+            if name in fixed:  # the range could never apply: the fit does not vary it
+                problems.append(
+                    f"{where} field 'fit_bounds': {name} is held fixed by [fixed_parameters] "
+                    f"(= {fixed[name]!r}), so its fit range never applies; remove one of "
+                    "them (a run can still fit it: compare --fit, docs/fitting.md)")
     truth = raw.get("truth") if isinstance(raw.get("truth"), Mapping) else {}
     switching = truth.get("switching")
     if isinstance(switching, Mapping):

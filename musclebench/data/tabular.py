@@ -14,10 +14,13 @@ writes a validated dataset directory:
 
 Text tables: the delimiter (comma, semicolon, tab or whitespace) is sniffed unless given;
 lines starting with ``#`` are comments; a header row is required unless ``header=False``, in
-which case columns are given by 1-based index. A unit in brackets in a header
-(``"time (ms)"``, ``"F [mN]"``) is used when no unit is given, and a given unit that
-contradicts it is an error. Values are converted to the dataset's SI units (s, N, m) by an
-exact division where possible (1500 mN -> 1.5 N, 250 ms -> 0.25 s).
+which case columns are given by 1-based index; lines end in LF, CRLF or CR. A unit in a header
+(``"time (ms)"``, ``"F [mN]"``, ``"time_ms"``, ``"t / ms"``; ``.mat`` variable names like
+``"t_ms"``) is used when no unit is given, and a given unit that contradicts it is an error;
+header text in brackets that is not a unit of the column's quantity is refused (unless a
+unit option is given and the text is no unit at all, like ``"(ch1)"``), never dropped (see
+:data:`UNITS`). Values are converted to the dataset's SI units (s, N, m) by an exact division
+where possible (1500 mN -> 1.5 N, 250 ms -> 0.25 s).
 
 Metadata (name, description, citation, species, muscle, protocol, fixed parameters, ...)
 come from a mapping, typically read from a metadata TOML (:func:`read_metadata`; a commented
@@ -48,8 +51,9 @@ from ..errors import DatasetError, DatasetWarning
 from .dataset import PathLike, Trial, read_input, write_dataset
 from .importers import ImportReport
 from ..files import sha256_file
-from .model_checks import require_consistent
+from .model_checks import require_consistent, unfitted_ranges
 from .schema import CSV_NAME, TOML_NAME, metadata_problems
+from .trials_csv import csv_fields_up_to, shown, split_lines
 
 try:
     import tomllib
@@ -58,7 +62,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 #: Units accepted per quantity → (multiplier, divisor) to SI: ``si = value * mul / div``.
 UNITS: dict[str, dict[str, tuple[int, int]]] = {
-    "time": {"s": (1, 1), "ms": (1, 1000)},
+    "time": {"s": (1, 1), "ms": (1, 1000), "us": (1, 1_000_000)},
     "force": {"N": (1, 1), "mN": (1, 1000), "kN": (1000, 1)},
     "length": {"m": (1, 1), "cm": (1, 100), "mm": (1, 1000)},
 }
@@ -74,9 +78,25 @@ REQUIRED = {"name": "--name", "description": "--description", "citation": "--cit
             "species": "--species", "muscle": "--muscle", "protocol.t_on": "--t-on",
             "protocol.t_off": "--t-off"}
 _TIME_NAMES = ("time", "t")
-#: Spellings of units in headers besides the canonical ones.
-_ALIASES = {"sec": "s", "msec": "ms", "mn": "mN"}
-_UNIT_RE = re.compile(r"^(.*?)\s*[\(\[]\s*([^\)\]\s]+)\s*[\)\]]\s*$")
+#: Spellings of units (in headers and unit options) besides the canonical ones; the micro
+#: sign U+00B5 and the Greek mu U+03BC look alike and are both accepted.
+_ALIASES = {"sec": "s", "secs": "s", "msec": "ms", "msecs": "ms", "usec": "us",
+            "\u00b5s": "us", "\u03bcs": "us", "mn": "mN"}
+#: Header text of a relative force (``%``, ``% F_max``, ``norm``, ``a.u.``).
+_RELATIVE = r"^%|percent|norm|^rel|^a\.?u\.?$|f_?max|f_?0$"
+#: Header text that looks like a unit musclebench does not read (a prefix and a symbol, a
+#: common non-SI unit, a relative force): in conflict with any unit option given for it.
+_UNIT_LIKE = re.compile(r"^(?:[pnu\u00b5\u03bcmcdkMG]?(?:s|N|m|g|gf|V|A|Pa|Hz)|sec|min|h|hr|"
+                        r"kgf|lbf?|lbs|ozf?|dyn|in|ft)$|" + _RELATIVE, re.IGNORECASE)
+#: Unread units recognised after an underscore (``F_g``), per quantity: only unambiguous
+#: spellings, so that a trial column ``ice_A`` is not taken for amperes.
+_UNREAD_SUFFIX = {"time": {"ns", "min"},
+                  "force": {"g", "gf", "kgf", "lbf", "uN", "\u00b5N", "\u03bcN", "cN", "mV", "V"},
+                  "length": {"um", "\u00b5m", "\u03bcm", "nm"}}
+#: ``name (unit)`` or ``name [unit]``: any text in the final brackets is the unit text.
+_UNIT_RE = re.compile(r"^(.*?)\s*[\(\[]\s*([^\(\)\[\]]*?)\s*[\)\]]\s*$")
+#: ``name_unit`` or ``name / unit`` (ISO 80000), when the suffix spells a unit.
+_SUFFIX_RE = re.compile(r"^(.*?[^_\s/])(?:_|\s*/\s*)([^_\s/]+)$")
 Column = Union[str, int]
 
 
@@ -98,8 +118,9 @@ class TableOptions:
         Ids for the trials in the same order (default: the force column's name, or the file
         name when each file holds one trial, or the trial column's values).
     time_unit, force_unit, length_unit
-        Units of the source (``s``/``ms``, ``N``/``mN``/``kN``, ``m``/``cm``/``mm``);
-        ``None``: from the header, else SI.
+        Units of the source (``s``/``ms``/``us``, ``N``/``mN``/``kN``, ``m``/``cm``/``mm``;
+        also the spellings of :data:`_ALIASES`, e.g. ``µs``); ``None``: from the header, else
+        SI.
     delimiter
         ``"comma"``, ``"semicolon"``, ``"tab"``, ``"whitespace"`` or ``None`` (sniffed).
     header
@@ -137,13 +158,16 @@ class Table:
     names
         Column names (``"column 3"`` without a header).
     units
-        Unit read from each column's header (``None`` if none).
+        Unit text read from each column's header (``None`` if none), whatever its quantity.
     lines
         Source line of every row (text files) or ``None`` (``.mat``).
     groups
         ``.mat`` only: variable name → its column indices (a matrix has several).
     scalars
         ``.mat`` only: numeric variables that are not columns (scalars, short vectors).
+    heads
+        The text a column's unit is read from: its header, or the ``.mat`` variable name
+        (``None``: no header).
     """
 
     source: str
@@ -157,6 +181,7 @@ class Table:
     _arrays: Optional[list[np.ndarray]] = None
     decimal_comma: bool = False
     header: bool = True
+    heads: list[Optional[str]] = field(default_factory=list)
 
     def where(self, row: int) -> str:
         """``"file line 12"`` (text) or ``"file row 12"`` (``.mat``) of a 0-based row."""
@@ -196,7 +221,7 @@ class Table:
                 hint = ""
                 if not self.decimal_comma and re.fullmatch(r"[+-]?\d+,\d+([eE][+-]?\d+)?", cell):
                     hint = " (a decimal comma? pass --decimal-comma)"
-                raise DatasetError(f"{self.where(i)}, {self.label(j)}: {cell!r} is not a "
+                raise DatasetError(f"{self.where(i)}, {self.label(j)}: {shown(cell)} is not a "
                                    f"number{hint}")
             out[i] = v
         return out
@@ -216,11 +241,37 @@ def _parse_number(cell: str, decimal_comma: bool) -> Optional[float]:
         return None
 
 
-def _split_unit(name: str) -> tuple[str, Optional[str]]:
+def _suffix_unit(text: str, quantity: Optional[str]) -> bool:
+    """Whether a header suffix (``time_ms``) spells a unit: of ``quantity`` (read or in
+    :data:`_UNREAD_SUFFIX`), or, with ``quantity`` ``None``, a unit musclebench reads."""
+    if quantity is None:
+        return any(canonical_unit(text, q) is not None for q in UNITS)
+    return canonical_unit(text, quantity) is not None or text in _UNREAD_SUFFIX[quantity]
+
+
+def _split_unit(name: str, quantity: Optional[str] = None) -> tuple[str, Optional[str]]:
+    """``(base, unit text)`` of a header: ``time (ms)``, ``F [mN]`` (any text in the final
+    brackets), ``time_ms`` or ``t / s`` (a suffix spelling a unit of ``quantity``, or of any
+    quantity if ``None``); the unit text is ``None`` if there is none."""
     m = _UNIT_RE.match(name)
-    if m and m.group(1):
+    if m and m.group(1).strip():
+        return m.group(1).strip(), m.group(2).strip()
+    m = _SUFFIX_RE.match(name.strip())
+    if m and _suffix_unit(m.group(2), quantity):
         return m.group(1).strip(), m.group(2)
     return name.strip(), None
+
+
+def canonical_unit(text: Optional[str], quantity: str) -> Optional[str]:
+    """The canonical name of a unit of ``quantity`` (``"µs"`` → ``"us"``), or ``None``."""
+    if text is None:
+        return None
+    text = _ALIASES.get(text.strip(), text.strip())
+    return text if text in UNITS[quantity] else None
+
+
+def _unit_names(quantity: str) -> str:
+    return ", ".join("us (also µs, μs)" if u == "us" else u for u in UNITS[quantity])
 
 
 def _sniff(lines: Sequence[str]) -> Optional[str]:
@@ -262,7 +313,15 @@ def read_table(path: PathLike, options: TableOptions = TableOptions()) -> Table:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         text = raw.decode("latin-1")  # lab software often writes Windows-1252; numbers are ASCII
-    numbered = [(i, ln) for i, ln in enumerate(text.splitlines(), start=1)
+    try:
+        with csv_fields_up_to():  # a field may be longer than the csv module's 128 KiB
+            return _read_text(p, text, options)
+    except csv.Error as exc:  # nothing known raises it now; a message, never a traceback
+        raise DatasetError(f"{p.name}: not readable as a table: {exc}") from None
+
+
+def _read_text(p: Path, text: str, options: TableOptions) -> Table:
+    numbered = [(i, ln) for i, ln in enumerate(split_lines(text), start=1)
                 if i > options.skip_rows and ln.strip() and not ln.lstrip().startswith("#")]
     if not numbered:
         raise DatasetError(f"{p.name}: no data (the file is empty or only comments)")
@@ -313,8 +372,10 @@ def read_table(path: PathLike, options: TableOptions = TableOptions()) -> Table:
             raise DatasetError(f"{p.name} line {ln}: {len(r)} fields, the header has "
                                f"{len(names)} (delimiter {delim_name}; choose another with "
                                "--delimiter)")
+    heads = [h or None for h in head] + [None] * (len(names) - len(head)) if options.header \
+        else [None] * len(names)
     return Table(p.name, names, units, len(rows), lines=lines, _cells=rows,
-                 decimal_comma=options.decimal_comma, header=options.header)
+                 decimal_comma=options.decimal_comma, header=options.header, heads=heads)
 
 
 def _read_mat(p: Path) -> Table:
@@ -345,7 +406,8 @@ def _mat_columns(t: Table, time_var: Optional[str]) -> None:
     """Lay out the numeric variables of a ``.mat`` table as columns of the time vector's size."""
     arrays = t.scalars
     if time_var is None:
-        time_var = next((n for n in arrays if n.lower() in _TIME_NAMES), None)
+        time_var = next((n for n in arrays if _split_unit(n, "time")[0].lower() in _TIME_NAMES),
+                        None)
         if time_var is None:
             raise DatasetError(f"{t.source}: no variable 'time' or 't'; name the time vector "
                                f"with --time-column (variables: {', '.join(arrays)})")
@@ -358,6 +420,7 @@ def _mat_columns(t: Table, time_var: Optional[str]) -> None:
                            " array; the time must be a vector")
     n = tv.size
     names, cols, groups, rest = [time_var], [tv.ravel()], {time_var: [0]}, {}
+    heads = [time_var]
     for k, v in arrays.items():
         if k == time_var:
             continue
@@ -365,16 +428,19 @@ def _mat_columns(t: Table, time_var: Optional[str]) -> None:
             groups[k] = [len(cols)]
             names.append(k)
             cols.append(v.ravel())
+            heads.append(k)
         elif v.ndim == 2 and n in v.shape:
             m = v if v.shape[0] == n else v.T
             groups[k] = list(range(len(cols), len(cols) + m.shape[1]))
             for c in range(m.shape[1]):
                 names.append(f"{k}_{c + 1}")
                 cols.append(m[:, c])
+                heads.append(k)
         else:
-            rest[k] = v.ravel()
-    t.names, t.units, t.n_rows, t._arrays, t.groups, t.scalars = (
-        names, [None] * len(names), n, cols, groups, rest)
+            rest[k] = v
+    t.names, t.n_rows, t._arrays, t.groups, t.scalars, t.heads = (
+        names, n, cols, groups, rest, heads)
+    t.units = [_split_unit(h)[1] for h in heads]
 
 
 def _resolve(t: Table, spec: Column, option: str) -> list[int]:
@@ -398,6 +464,14 @@ def _resolve(t: Table, spec: Column, option: str) -> list[int]:
             raise DatasetError(f"{t.source}: {option} {s}: the file has only {len(t.names)} "
                                "columns")
         return [j - 1]
+    if t._arrays is not None and s in t.scalars:  # a numeric variable of another size
+        v = t.scalars[s]
+        tv = t.names[0]
+        shape = "x".join(map(str, v.shape))
+        raise DatasetError(f"{t.source}: variable {s!r} for {option} is a {shape} array, but "
+                           f"the time vector {tv!r} has {t.n_rows} values; a force (or "
+                           "length) variable needs one value per time, a matrix one row or "
+                           "column per time")
     what = "variable" if t._arrays is not None else "column"
     known = list(t.groups) if t.groups else t.names
     raise DatasetError(f"{t.source}: no {what} {s!r} for {option} ({what}s: "
@@ -406,23 +480,46 @@ def _resolve(t: Table, spec: Column, option: str) -> list[int]:
 
 def _unit(t: Table, j: Optional[int], given: Optional[str], quantity: str,
           option: str) -> tuple[str, tuple[int, int], str]:
-    """(unit, (mul, div), where it came from) of a column."""
+    """(unit, (mul, div), where it came from) of a column.
+
+    The unit text of the header (``time (ms)``, ``time_ms``) is never dropped: a unit of
+    ``quantity`` is used (and must agree with ``given``); anything else in brackets is refused
+    unless ``given`` names the unit and the text does not look like a unit (``(ch1)``)."""
     allowed = UNITS[quantity]
-    head = t.units[j] if j is not None and t.units else None
-    head = _ALIASES.get(head, head) if head is not None else None
-    if head not in allowed:
-        head = None  # "(ch1)" or "(raw)" is not a unit
+    source = t.heads[j] if j is not None and j < len(t.heads) else None
+    text = _split_unit(source, quantity)[1] if source else None
+    head = canonical_unit(text, quantity)
+    where = f"{t.source}, {t.label(j)}" if j is not None else t.source
     if given is not None:
-        if given not in allowed:
-            raise DatasetError(f"{option} {given!r}: expected one of {', '.join(allowed)}")
-        if head is not None and head != given:
-            raise DatasetError(f"{t.source}, {t.label(j)}: the header says {head!r} but "
-                               f"{option} is {given!r}; correct one of them")
-        return given, allowed[given], option
+        given_c = canonical_unit(given, quantity)
+        if given_c is None:
+            raise DatasetError(f"{option} {given!r}: expected one of {_unit_names(quantity)}")
+        if text is not None and head != given_c and (head is not None
+                                                     or _UNIT_LIKE.match(text)):
+            raise DatasetError(f"{where}: the header says {text!r} but {option} is {given!r}; "
+                               "correct one of them")
+        if text is not None and head is None:
+            return given_c, allowed[given_c], f"{option}; header text {text!r} is not a unit"
+        return given_c, allowed[given_c], option
     if head is not None:
         return head, allowed[head], "header"
+    if text is not None:
+        raise DatasetError(f"{where}: unit {text!r} in the header is not a {quantity} unit "
+                           f"musclebench reads ({_unit_names(quantity)}){_unit_hint(text)}; "
+                           f"if the column is in one of them, give it with {option}")
     si = next(iter(allowed))
     return si, allowed[si], "default"
+
+
+def _unit_hint(text: str) -> str:
+    """What to do about a unit musclebench does not read."""
+    if re.fullmatch(r"k?gf?", text):
+        return " (if it is gram-force: 1 gf = 9.80665 mN; convert the column to mN or N first)"
+    if re.fullmatch(r"[m\u00b5\u03bcu]?V", text):
+        return " (a transducer voltage: convert it to force with its calibration first)"
+    if re.search(_RELATIVE, text, re.IGNORECASE):
+        return " (a relative force: musclebench fits absolute forces)"
+    return ""
 
 
 def _convert(x: np.ndarray, factor: tuple[int, int]) -> np.ndarray:
@@ -553,7 +650,7 @@ def _file_trials(t: Table, o: TableOptions, long: bool, actions: list[str]) -> l
     file_lengths: Optional[np.ndarray] = None
     if o.length_column is not None:
         if mat and str(o.length_column) in t.scalars:
-            file_lengths = t.scalars[str(o.length_column)]
+            file_lengths = t.scalars[str(o.length_column)].ravel()
         else:
             length_c = _one(t, o.length_column, "--length-column")
     roles = [("time", tc), ("trial", trial_c), ("length", length_c)]
@@ -573,6 +670,12 @@ def _file_trials(t: Table, o: TableOptions, long: bool, actions: list[str]) -> l
         if not mat:  # skip columns with no numbers at all (a comment column)
             fcols = [j for j in fcols if any(c for c in t.text(j))]
     if not fcols:
+        other = [f"{k!r} ({'x'.join(map(str, v.shape))})" for k, v in t.scalars.items()
+                 if v.size > 1] if mat else []
+        if other:  # vectors of another length than the time: say so, not "no force"
+            raise DatasetError(f"{t.source}: no force variable with one value per time (the "
+                               f"time vector {t.names[tc]!r} has {t.n_rows} values; other "
+                               f"variables: {', '.join(other)})")
         raise DatasetError(f"{t.source}: no force column (columns: "
                            f"{', '.join(repr(n) for n in t.names)}); name it with "
                            "--force-columns")
@@ -663,8 +766,8 @@ def _file_trials(t: Table, o: TableOptions, long: bool, actions: list[str]) -> l
         tt, ff, dropped = _series(t, np.arange(t.n_rows), time, force, origin, tc, j)
         n_drop += dropped
         l_val = float(fl[k]) if file_lengths is not None else None
-        out.append(_Raw(None, origin, t.source, _split_unit(t.names[j])[0] or t.names[j],
-                        tt, ff, l_val))
+        name = _split_unit(t.names[j], "force")[0] or t.names[j]
+        out.append(_Raw(None, origin, t.source, name, tt, ff, l_val))
     units_used = sorted({f"{fu[0]} ({fu[2]})" for fu in f_units})
     desc += (f", force {', '.join(t.names[j] for j in fcols)} in {', '.join(units_used)}: "
              f"{len(out)} trial(s)")
@@ -693,10 +796,10 @@ def _assign_lengths(raws: list[_Raw], o: TableOptions, long: bool) -> None:
             where = "; ".join(r.origin for r in raws)
             raise DatasetError(f"--lengths: {len(o.lengths)} value(s) for {len(raws)} "
                                f"trial(s) ({where}); give one length per trial, in this order")
-        unit = o.length_unit or "m"
-        if unit not in UNITS["length"]:
-            raise DatasetError(f"--length-unit {unit!r}: expected one of "
-                               f"{', '.join(UNITS['length'])}")
+        unit = canonical_unit(o.length_unit or "m", "length")
+        if unit is None:
+            raise DatasetError(f"--length-unit {o.length_unit!r}: expected one of "
+                               f"{_unit_names('length')}")
         for r, v in zip(raws, o.lengths):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise DatasetError(f"--lengths: {v!r} is not a positive number")
@@ -1012,6 +1115,8 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
             try:
                 ds = write_dataset((meta, trials), tmp)
                 require_consistent(ds, path=out)  # names, preset, forces against the model
+                for w in unfitted_ranges(ds.metadata):
+                    warnings.warn(f"dataset {out}: {w}", DatasetWarning, stacklevel=2)
             except DatasetError as exc:
                 raise DatasetError([_with_origin(p, origin) for p in exc.problems],
                                    out) from None
@@ -1056,8 +1161,8 @@ def new_dataset(sources: Sequence[PathLike], dest: PathLike,
 _HINTS = {"lengths are in metres": "give --length-unit mm (or cm) if the source is not in m",
           "forces must be in newtons": "give --force-unit mN if the source is in mN",
           "forces are in newtons": "give --force-unit mN or kN if the source is not in N",
-          "times or protocol in ms": "--t-on/--t-off/--t-end are in s; give --time-unit ms "
-                                     "if the source times are in ms"}
+          "are the times in ms": "--t-on/--t-off/--t-end are in s; give --time-unit ms "
+                                 "(or us) if the source times are not in s"}
 _LOADER_PREFIX = re.compile(r"^(?:dataset [^:]*: )?trials\.csv(?: line \d+)?: ")
 
 

@@ -6,11 +6,13 @@ time order; trials keep the order in which they first appear). Floats are writte
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
+import re
 from dataclasses import dataclass, field
-from typing import Iterable, Optional
+from typing import Iterable, Iterator, Optional
 
 import numpy as np
 
@@ -21,6 +23,41 @@ from .schema import (
 
 #: At most this many problems of one kind are listed per trial; the rest are counted.
 MAX_PER_KIND = 5
+#: Largest CSV field read [characters]: any field of a file within the size limit
+#: (:data:`musclebench.data.dataset.MAX_FILE_BYTES`), not the csv module's default 128 KiB.
+MAX_FIELD = 256 * 1024 * 1024
+
+
+@contextlib.contextmanager
+def csv_fields_up_to(limit: int = MAX_FIELD) -> Iterator[None]:
+    """Within the block the csv module reads fields of up to ``limit`` characters (its limit
+    is process-wide; the previous one is restored afterwards)."""
+    old = csv.field_size_limit()
+    csv.field_size_limit(max(old, limit))
+    try:
+        yield
+    finally:
+        csv.field_size_limit(old)
+
+
+def split_lines(text: str) -> list[str]:
+    """``text`` split at ``\\r\\n``, ``\\r`` (old Mac and some lab software) and ``\\n``
+    only; unlike :meth:`str.splitlines` not at form feeds, ``\\x85`` (``…`` in Windows-1252
+    read as Latin-1) or other Unicode separators, which may stand inside a field."""
+    lines = _EOL.split(text)
+    if lines and lines[-1] == "":
+        lines.pop()
+    return lines
+
+
+_EOL = re.compile(r"\r\n|\r|\n")
+
+
+def shown(cell: str, limit: int = 60) -> str:
+    """``repr`` of a cell for a message, a long one cut (``'1111…' (140000 characters)``)."""
+    if len(cell) <= limit:
+        return repr(cell)
+    return f"{cell[:limit]!r}… ({len(cell)} characters)"
 
 
 @dataclass
@@ -86,8 +123,14 @@ def parse_trials(text: str, where: str = CSV_NAME
     ids
         Every trial id seen (also those with problems).
     """
+    with csv_fields_up_to():
+        return _parse(text, where)
+
+
+def _parse(text: str, where: str) -> tuple[list[ParsedTrial], list[str], list[str]]:
     col = _Collector()
-    reader = csv.reader(io.StringIO(text))
+    # newline=None: universal newlines, so CR-only line ends (old Mac exports) read as lines
+    reader = csv.reader(io.StringIO(text, newline=None))
     try:
         header = next(reader)
     except StopIteration:
@@ -130,11 +173,11 @@ def parse_trials(text: str, where: str = CSV_NAME
                 v = _number(cell.strip())
                 if v is None:
                     col.add("non-numeric", tid,
-                            f"{where} line {line}: {name} {cell!r} is not a number")
+                            f"{where} line {line}: {name} {shown(cell)} is not a number")
                     ok = False
                 elif not math.isfinite(v):
                     col.add("non-finite", tid,
-                            f"{where} line {line}: {name} is {cell.strip()!r} (NaN or infinite)")
+                            f"{where} line {line}: {name} is {shown(cell.strip())} (NaN or infinite)")
                     ok = False
                 vals.append(v)
             if not ok:

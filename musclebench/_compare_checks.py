@@ -5,6 +5,9 @@
 - :func:`origin`: which third-party plugins a failing combination uses;
 - :func:`well_formed`: whether a fit read back from ``fits/`` has the right field types;
 - :func:`switch_names`: the switching-time parameters ``--fit`` may name;
+- :func:`check_fit_setup`: refuse, before any fit, what every fit would fail on or ignore:
+  ``--fit`` of a product pair or of a held parameter, ``--switching shared`` with trials of
+  their own protocol, a ``--bounds``/``[fit_bounds]`` range on a parameter no fit varies;
 - :func:`check_foreign`: refuse or clear another dataset's results in an output directory.
 """
 from __future__ import annotations
@@ -13,7 +16,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence
 
 from .errors import FitError
 from .fit.optimise import CRITERIA, STOPS
@@ -137,6 +140,99 @@ def switch_names(dataset, switching: str) -> set[str]:
     if switching == "per-trial":
         return {f"switch.{t.id}.{k}" for t in dataset.trials for k in ("t_on", "t_off")}
     return set()
+
+
+def check_fit_setup(dataset, combos: Sequence[Combination], fit: Optional[Sequence[str]],
+                    fix: Optional[Mapping[str, float]],
+                    bounds: Optional[Mapping[str, tuple[float, float]]],
+                    switching: str = "per-trial", weighting: str = "trial",
+                    window: tuple[float, float] = (0.05, 0.05)) -> None:
+    """Refuse, before any fit, what would fail every fit or be accepted and ignored:
+
+    - a ``--fit`` name also held by ``--fix``/``--set``, or two ``--fit`` names that enter a
+      combination only as a product (its exclusive groups);
+    - an unknown ``switching`` or ``weighting``, a ``window`` that is not two finite
+      numbers ≥ 0 (> 0 unless switching is ``"fixed"``), ``--switching shared`` when trials
+      have stimulation protocols of their own;
+    - a ``--bounds`` range on a switching time (their range is ``--window``), on an unknown
+      name, outside the parameter's bounds, or on a parameter none of ``combos`` varies (held
+      fixed by the dataset or by ``--fix``, or fitted neither by default nor by ``--fit``);
+    - the same for a range of the dataset's ``[fit_bounds]`` when the run fits the defaults.
+
+    Raises :class:`FitError` saying why and what to do."""
+    from .fit.problem import SWITCHING_MODES, WEIGHTINGS, fitted_model_names
+
+    if switching not in SWITCHING_MODES:
+        raise FitError(f"--switching {switching!r}: expected one of {', '.join(SWITCHING_MODES)}")
+    if weighting not in WEIGHTINGS:
+        raise FitError(f"--weighting {weighting!r}: expected one of {', '.join(WEIGHTINGS)}")
+    if not (len(window) == 2 and all(math.isfinite(w) and w >= 0 for w in window)
+            and (switching == "fixed" or all(w > 0 for w in window))):
+        raise FitError(f"--window {' '.join(map(str, window))}: two finite times [s] >= 0, "
+                       "both > 0 when switching times are fitted")
+    fix = dict(fix or {})
+    fixed = dict(getattr(dataset, "fixed_parameters", None) or {})
+    both = [n for n in fit or () if n in fix]
+    if both:
+        raise FitError(f"--fit {both[0]}: {both[0]} is also held by --fix/--set (= "
+                       f"{fix[both[0]]:g}); a parameter is fitted or held, not both: drop one")
+    if fit is not None:
+        for c in combos:
+            names = fitted_model_names(c, fixed, fit, fix)
+            for group in c.exclusive_groups():
+                pair = [n for n in group if n in names]
+                if len(pair) > 1:
+                    raise FitError(f"--fit: {' and '.join(pair)} enter the model only as a "
+                                   "product and cannot be fitted together; fit one of them")
+    if switching == "shared" and dataset.trials:
+        from .forward import TrialSetup, switching_parameters
+
+        setups = [TrialSetup(t.id, t.l_mtc, t.time, dataset.trial_protocol(t.id))
+                  for t in dataset.trials]
+        switching_parameters(setups, "shared", (0.0, 0.0))  # raises if protocols differ
+    bounds = dict(bounds or {})
+    switch = [n for n in bounds if n.startswith("switch.")]
+    if switch:
+        raise FitError(f"--bounds {switch[0]}: switching times are not bounded by --bounds: "
+                       "each is fitted within --window BEFORE AFTER [s] around its nominal "
+                       "time (docs/fitting.md, Switching times)")
+    known = set().union(*(c.specs() for c in combos))
+    unknown = [n for n in bounds if n not in known]
+    if unknown:
+        raise FitError(f"--bounds: no combination has parameter(s) {', '.join(unknown)}")
+    for c in combos:  # a range outside the bounds: one clear error, not every fit failed
+        specs = c.specs()
+        for n, (lo, hi) in bounds.items():
+            if n in specs and not (specs[n].lower <= lo < hi <= specs[n].upper):
+                raise FitError(f"--bounds {n}={lo:g},{hi:g}: must satisfy "
+                               f"{specs[n].lower:g} <= lower < upper <= {specs[n].upper:g}")
+    free = set().union(*(fitted_model_names(c, fixed, fit, fix) for c in combos))
+
+    def why(name: str) -> str:
+        defaults = list(dict.fromkeys(n for c in combos
+                                      for n in fitted_model_names(c, fixed, None, fix)))
+        to_fit = (f"to fit it, name it in --fit together with the other parameters to fit "
+                  f"(--fit replaces the defaults): --fit {' '.join([name] + defaults)} "
+                  "(docs/fitting.md)")
+        if name in fix:
+            return (f"{name} is held by --fix/--set (= {fix[name]:g}); a fit range applies "
+                    "only to a fitted parameter: drop one of them")
+        if name in fixed and (fit is None or name not in fit):
+            return (f"{name} is held fixed by dataset.toml [fixed_parameters] (= "
+                    f"{fixed[name]:g}), so no fit varies it; {to_fit}")
+        if fit is not None:
+            return f"{name} is not among the --fit parameters; to fit it, add it to --fit"
+        return f"no compared combination fits {name} by default; {to_fit}"
+
+    for name, (lo, hi) in bounds.items():
+        if name not in free:
+            raise FitError(f"--bounds {name}={lo:g},{hi:g}: {why(name)}")
+    for name, (lo, hi) in (getattr(dataset, "fit_bounds", None) or {}).items():
+        if (name in bounds or name in free or name not in known or fit is not None
+                or name in fix):  # the run's range wins; another sub-model's; the run's choice
+            continue
+        raise FitError(f"dataset.toml [fit_bounds] {name} = [{lo:g}, {hi:g}]: {why(name)}, or "
+                       "remove the range")
 
 
 #: What ``compare --output DIR`` writes; only these are cleared for another dataset.

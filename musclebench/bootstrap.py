@@ -48,6 +48,14 @@ class BootstrapResult:
     winners: list[Optional[str]] = field(default_factory=list)  # per replicate (None: failed)
     failures: list[str] = field(default_factory=list)
 
+    @classmethod
+    def failed(cls, dataset_name: str, n: int, seed: int, reason: str) -> "BootstrapResult":
+        """A bootstrap that could not run (e.g. no combination was fitted): ``n`` replicates,
+        none won, ``reason`` its failure; so a verdict with it decides no role."""
+        if not reason.startswith("bootstrap"):
+            reason = f"bootstrap: {reason}"
+        return cls(dataset_name, "", [], int(seed), [None] * int(n), [reason])
+
     @property
     def n(self) -> int:
         return len(self.winners)

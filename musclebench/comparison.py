@@ -33,7 +33,8 @@ from .registry import combinations
 from .files import atomic_write, digest, dumps, safe_filename, write_json
 from .provenance import provenance
 from .verdict import Verdict, verdict
-from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
+from ._compare_checks import (check_fit_setup, check_foreign, code_identity, origin,
+                              switch_names, well_formed)
 
 OBJECTIVE = (
     "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
@@ -448,17 +449,8 @@ def compare(
             raise FitError(f"--fix: no combination has parameter(s) {', '.join(unknown)}")
         for c in combos:  # out-of-bounds values: one clear error, not every fit failed
             c.parameters(None, {k: v for k, v in fix.items() if k in c.specs()})
-    if bounds:
-        known = set().union(*(c.specs() for c in combos))
-        unknown = [n for n in bounds if n not in known]
-        if unknown:
-            raise FitError(f"--bounds: no combination has parameter(s) {', '.join(unknown)}")
-        for c in combos:  # a range outside the bounds: one clear error, not every fit failed
-            specs = c.specs()
-            for n, (lo, hi) in bounds.items():
-                if n in specs and not (specs[n].lower <= lo < hi <= specs[n].upper):
-                    raise FitError(f"--bounds {n}={lo:g},{hi:g}: must satisfy "
-                                   f"{specs[n].lower:g} <= lower < upper <= {specs[n].upper:g}")
+    # what every fit would fail on, or would accept and ignore (ranges nothing fits, ...)
+    check_fit_setup(dataset, combos, fit, fix, bounds, switching, weighting, settings.window)
     dataset_hash = dataset.sha256()
     fits_dir = Path(output) / "fits" if output is not None else None
     if output is not None:

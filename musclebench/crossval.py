@@ -1,23 +1,26 @@
 """Leave-one-length-out cross-validation of sub-model combinations.
 
-For each combination and each trial (one MTC length): fit the combination to all the other
-trials with the comparison's settings, then predict the held-out trial with the model
-parameters of that fit — only the held-out trial's own switching times are fitted, since they
-are properties of that recording, not of the muscle — and record its prediction error. A
-combination's score is the mean over folds of the held-out mean squared error (every length
-weighs the same, as with the default trial weighting), reported as ``cv_rmse_N``; the
-combinations are ranked by it. Unlike AIC it needs no error model and no count of effective
-observations: a combination that fits the seen lengths by flexibility rather than physics
-predicts the unseen one badly.
+For each combination and each MTC length: fit the combination to the trials at every other
+length with the comparison's settings, then predict the held-out trials (every trial at that
+length: repeated trials at one length are held out together, so the fold never sees the
+length it predicts) with the model parameters of that fit — only the held-out trials' own
+switching times are fitted, since they are properties of those recordings, not of the muscle —
+and record the prediction error. A combination's score is the mean over folds of the held-out
+mean squared error (every length weighs the same, as with the default trial weighting),
+reported as ``cv_rmse_N``; the combinations are ranked by it. Unlike AIC it needs no error
+model and no count of effective observations: a combination that fits the seen lengths by
+flexibility rather than physics predicts the unseen one badly. Lengths are told apart exactly
+(``l_mtc`` as stored); the data need trials at two lengths at least (:func:`length_folds`).
 
-Cost: n_trials fits per combination (run in parallel by the same executors as ``compare``).
+Cost: one fit per combination and length (run in parallel by the same executors as
+``compare``).
 """
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, Union
 
 from .comparison import CompareSettings, fit_combination
 from .errors import FitError, MusclebenchError
@@ -26,12 +29,13 @@ from .fit.optimise import fit_problem
 from .fit.problem import FitProblem
 from .model.combination import Combination
 
-__all__ = ["FoldResult", "CVResult", "cv_fold", "cross_validate"]
+__all__ = ["FoldResult", "CVResult", "cv_fold", "cross_validate", "length_folds"]
 
 
 @dataclass
 class FoldResult:
-    """One fold: ``combination`` fitted without trial ``held_out``, then predicting it."""
+    """One fold: ``combination`` fitted without the trials ``held_out`` (one length; their ids
+    joined by ``+`` when there are several), then predicting them."""
 
     combination: str
     held_out: str
@@ -88,20 +92,42 @@ class CVResult:
                 "folds": {n: [asdict(f) for f in fs] for n, fs in self.folds.items()}}
 
 
-def cv_fold(dataset, combination: Combination, held_out: str,
+def length_folds(dataset) -> list[tuple[str, ...]]:
+    """The folds of a leave-one-length-out cross-validation: the trial ids at each MTC length,
+    in order of first appearance.
+
+    Raises
+    ------
+    FitError
+        If the trials are at fewer than two lengths (nothing would be left to train on).
+    """
+    by_length: dict[float, list[str]] = {}
+    for t in dataset.trials:
+        by_length.setdefault(float(t.l_mtc), []).append(t.id)
+    if len(by_length) < 2:
+        n = len(dataset.trials)
+        at = f" at one MTC length ({next(iter(by_length)) * 1000:g} mm)" if by_length else ""
+        raise FitError(f"--cv: leave-one-length-out cross-validation needs trials at two "
+                       f"MTC lengths at least; dataset {dataset.name!r} has {n} trial(s){at}")
+    return [tuple(ids) for ids in by_length.values()]
+
+
+def cv_fold(dataset, combination: Combination, held_out: Union[str, Sequence[str]],
             settings: CompareSettings) -> FoldResult:
-    """Fit ``combination`` to every trial but ``held_out``; predict ``held_out``."""
+    """Fit ``combination`` to every trial but ``held_out`` (a trial id, or the ids of the
+    trials at one length); predict ``held_out``."""
     t0 = time.perf_counter()
-    out = _fold(dataset, combination, held_out, settings)
+    ids = (held_out,) if isinstance(held_out, str) else tuple(held_out)
+    out = _fold(dataset, combination, ids, settings)
     out.seconds = time.perf_counter() - t0
     return out
 
 
-def _fold(dataset, combination: Combination, held_out: str,
+def _fold(dataset, combination: Combination, ids: tuple[str, ...],
           settings: CompareSettings) -> FoldResult:
-    ids = [t.id for t in dataset.trials]
-    train = dataset.subset([i for i in ids if i != held_out])
-    test = dataset.subset([held_out])
+    held_out = "+".join(ids)
+    train = dataset.subset([t.id for t in dataset.trials if t.id not in ids])
+    test = dataset.subset(list(ids))
     res = fit_combination(train, combination, settings)
     if not res.ok:
         return FoldResult(combination.name, held_out, "failed", f"training fit: {res.message}")
@@ -128,13 +154,13 @@ def cross_validate(dataset, combos: Sequence[Combination], settings: CompareSett
                    fit_timeout: Optional[float] = None, isolate: bool = False) -> CVResult:
     """Leave-one-length-out cross-validation of ``combos`` (module docstring).
 
-    Folds run as independent tasks on the executors of :func:`musclebench.comparison.compare`
-    (results do not depend on ``jobs``); a fold whose worker is lost fails with the reason.
+    Folds (:func:`length_folds`) run as independent tasks on the executors of
+    :func:`musclebench.comparison.compare` (results do not depend on ``jobs``); a fold whose
+    worker is lost fails with the reason.
     """
-    if len(dataset.trials) < 2:
-        raise FitError("cross-validation needs at least two trials")
-    tasks = [(cv_fold, (dataset, c, t.id, settings)) for c in combos for t in dataset.trials]
-    keys = [(c.name, t.id) for c in combos for t in dataset.trials]
+    folds = length_folds(dataset)
+    tasks = [(cv_fold, (dataset, c, ids, settings)) for c in combos for ids in folds]
+    keys = [(c.name, "+".join(ids)) for c in combos for ids in folds]
     def lost(i: int, reason: str) -> FoldResult:
         return FoldResult(keys[i][0], keys[i][1], "failed", reason)
 

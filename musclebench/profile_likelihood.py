@@ -40,6 +40,7 @@ from .comparison import CompareSettings, compare, problem_for
 from .comparison import fit_fingerprint
 from .errors import FitError, MusclebenchError
 from .fit.optimise import FitResult, fit_problem
+from .fit.problem import fitted_model_names
 from .model.combination import Combination
 from .files import digest, safe_filename
 from .resumable import run_resumable
@@ -333,19 +334,25 @@ def profile(dataset, combination: Combination, parameters: Optional[Sequence[str
     """
     if points < 1:
         raise FitError(f"--points must be at least 1, got {points}")
+    threshold(level)  # before the fit: the level, and that the names to profile are free
+    # model parameters of it
+    model = fitted_model_names(combination, dataset.fixed_parameters, options.get("fit"),
+                               options.get("fix"))
+    names = list(parameters) if parameters else model
+    unknown = [n for n in names if n not in model]
+    if unknown:
+        held = [n for n in unknown if n in dataset.fixed_parameters or n in
+                (options.get("fix") or {})]
+        hint = (f"; {', '.join(held)} held fixed (by the dataset or --fix): to profile a "
+                "parameter, fit it (--fit, docs/fitting.md)") if held else ""
+        raise FitError(f"--parameter: {', '.join(unknown)} not a free model parameter of "
+                       f"{combination.name} here (free: {', '.join(model) or 'none'}){hint}")
     ranking = compare(dataset, combos=[combination], jobs=jobs, scheduler=scheduler,
                       output=output, resume=resume, fit_timeout=fit_timeout, **options)
     settings = ranking.settings
     fit = ranking.results[combination.name]
     if not fit.ok:
         raise FitError(f"{combination.name}: the fit to profile failed: {fit.message}")
-    problem = problem_for(dataset, combination, settings)
-    model = [p.name for p in problem.free if p.kind == "model"]
-    names = list(parameters) if parameters else model
-    unknown = [n for n in names if n not in model]
-    if unknown:
-        raise FitError(f"--parameter: {', '.join(unknown)} not a free model parameter of "
-                       f"{combination.name} here (free: {', '.join(model)})")
     bound = threshold(level, len(names) if simultaneous else 1)
     dataset_hash = dataset.sha256()
     found = run_resumable(

@@ -28,7 +28,7 @@ from .comparison import Ranking, fitted_curves
 from .errors import FitError
 from .model.combination import Combination
 
-__all__ = ["RecoveryResult", "recover", "RECOVERED"]
+__all__ = ["RecoveryResult", "recover", "check_generators", "RECOVERED"]
 
 #: Starts of every refit: start 0 from the combination's optimum on the original data. One
 #: suffices (benchmarks/README.md, "recover": the same confusion matrix as with two, at half
@@ -105,6 +105,26 @@ class RecoveryResult:
                 "winners": self.winners, "failures": self.failures}
 
 
+def check_generators(generators: Optional[Sequence[str]],
+                     combos: Sequence[Combination]) -> None:
+    """Refuse generating combinations that are not among ``combos`` (what the comparison
+    fits), before anything is fitted.
+
+    Raises
+    ------
+    FitError
+        Naming the unknown ones and the combinations available.
+    """
+    names = [c.name for c in combos]
+    bad = [g for g in generators or () if g not in names]
+    if bad:
+        hint = "" if all(g.count("/") == 2 for g in bad) else \
+            " (a generator is ACTIVATION/ECCENTRIC/SERIES)"
+        raise FitError(f"--generator: {', '.join(bad)} not among the compared combinations"
+                       f"{hint} (compared: {', '.join(names)}; choose them with "
+                       "--activation/--eccentric/--series)")
+
+
 def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates: int = 1,
             seed: int = 0, generators: Optional[Sequence[str]] = None,
             starts: int = RECOVERY_STARTS, jobs: int = 1, scheduler: Optional[str] = None,
@@ -132,6 +152,7 @@ def recover(dataset, ranking: Ranking, combos: Sequence[Combination], replicates
     """
     if replicates < 1:
         raise FitError(f"--replicates must be at least 1, got {replicates}")
+    check_generators(generators, combos)
     by_name = {c.name: c for c in combos}
     fitted = [n for n, r in ranking.results.items() if r.ok and n in by_name]
     if not fitted:

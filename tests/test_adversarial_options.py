@@ -78,6 +78,8 @@ CASES = [
     ("emd-bootstrap-negative", ["emd", PIGLET, "--bootstrap", "-2"], ["--bootstrap", "at least 0"]),
     ("emd-fit-result-missing", ["emd", PIGLET, "--fit-result", "/nonexistent.json"], ["--fit-result", "no such file"]),
     ("emd-missing-dataset", ["emd", "/nonexistent/ds"], ["PATH", "no such file"]),
+    ("emd-fit-and-fit-result", ["emd", PIGLET, "--fit", "--fit-result", __file__],
+     ["--fit and --fit-result", "give one"]),
     # design
     ("design-noise-nan", ["design", "--noise", "nan"], ["--noise", "finite"]),
     ("design-noise-zero", ["design", "--noise", "0"], ["--noise", "positive"]),
@@ -169,3 +171,161 @@ def test_enormous_compare_warns_with_an_estimate_before_fitting(capsys, monkeypa
     err = capsys.readouterr().err
     assert code == 130
     assert "warning: up to 480,000,000 ICE simulations" in err and " h on 2 worker(s)" in err
+
+
+# -- refused before any fit: what every fit would fail on, or accept and ignore ------------------
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory):
+    """Small datasets each case needs: from the piglet data, with one thing changed."""
+    from musclebench.data import Trial, load_dataset, write_dataset
+
+    root = tmp_path_factory.mktemp("ds")
+    pig = load_dataset(PIGLET)
+    meta = pig.metadata.to_toml_dict()
+    meta.pop("truth")
+    small = pig.subset(["h100", "h110"])
+    out = {"small": write_dataset(small, root / "small")}
+    out["one-trial"] = write_dataset(pig.subset(["h100"]), root / "one-trial")
+    a, b = small.trials
+    out["one-length"] = write_dataset((meta, [a, Trial("h100b", a.l_mtc, b.time, b.force)]),
+                                      root / "one-length")
+    out["own-protocol"] = write_dataset(({**meta, "trial_protocols": {"h110": {"t_off": 0.6}}},
+                                         small.trials), root / "own-protocol")
+    few = {"ce.F_max": 30.0, "series.l_SEE0": 0.045}  # l_opt etc. only the preset's
+    out["few-fixed"] = write_dataset(({**meta, "fixed_parameters": few}, small.trials),
+                                     root / "few-fixed")
+    out["range-not-fitted"] = write_dataset(({**meta, "fixed_parameters": few,
+                                              "fit_bounds": {"ce.l_opt": [0.02, 0.03]}},
+                                             small.trials), root / "range-not-fitted")
+    from musclebench.files import dumps
+    from musclebench.fit.optimise import FitResult
+
+    values = {"switch.h085.t_on": 0.105, "switch.h085.t_off": 1.105}
+    res = FitResult("hatze/haeufle2014/haeufle2014", ("hatze", "haeufle2014", "haeufle2014"),
+                    "ok", values=values, free=list(values), sse=1.0, n_points=100)
+    (root / "other-fit.json").write_text(dumps({"fingerprint": "-", "result": res.to_dict()}))
+    return {k: str(v.path) if hasattr(v, "path") else v for k, v in out.items()} | {
+        "other-fit": str(root / "other-fit.json")}
+
+
+HZE = ["--activation", "hatze", "--eccentric", "haeufle2014", "--series", "haeufle2014"]
+PROF = ["--combination", "hatze/haeufle2014/haeufle2014"]
+DATASET_CASES = [
+    # ranges that cannot take effect
+    ("bounds-dataset-fixed", ["compare", "small", *HZE, "--bounds", "ce.F_max=10,40"],
+     ["--bounds ce.F_max=10,40", "held fixed by dataset.toml [fixed_parameters] (= 30)",
+      "--fit ce.F_max ce.A_rel0 ce.B_rel0 activation.m", "docs/fitting.md"]),
+    ("bounds-switching-time", ["compare", "small", *HZE, "--bounds", "switch.h100.t_on=0.09,0.11"],
+     ["--bounds switch.h100.t_on", "--window BEFORE AFTER"]),
+    ("bounds-held-by-fix", ["compare", "small", *HZE, "--bounds", "ce.A_rel0=0.1,0.5", "--fix",
+                            "ce.A_rel0=0.2"], ["--bounds ce.A_rel0=0.1,0.5", "held by --fix"]),
+    ("bounds-not-in-fit", ["compare", "small", *HZE, "--fit", "ce.A_rel0", "--bounds",
+                           "activation.m=5,20"], ["activation.m is not among the --fit"]),
+    ("bounds-not-fitted-by-default", ["compare", "few-fixed", *HZE, "--bounds",
+                                      "ce.l_opt=0.02,0.03"],
+     ["--bounds ce.l_opt=0.02,0.03", "no compared combination fits ce.l_opt by default",
+      "--fit ce.l_opt ce.A_rel0"]),
+    ("dataset-range-not-fitted", ["compare", "range-not-fitted", *HZE],
+     ["dataset.toml [fit_bounds] ce.l_opt = [0.02, 0.03]", "fits ce.l_opt by default",
+      "remove the range"]),
+    ("profile-bounds-dataset-fixed", ["profile", "small", *PROF, "--bounds", "ce.F_max=10,40"],
+     ["--bounds ce.F_max=10,40", "held fixed"]),
+    # --fit that every fit would fail on or ignore
+    ("fit-and-fix", ["compare", "small", *HZE, "--fit", "ce.A_rel0", "--fix", "ce.A_rel0=0.2"],
+     ["--fit ce.A_rel0", "also held by --fix", "not both"]),
+    ("fit-product-pair", ["compare", "small", *HZE, "--fit", "activation.c", "activation.eta"],
+     ["activation.c and activation.eta", "only as a product"]),
+    ("shared-with-own-protocol", ["compare", "own-protocol", *HZE, "--switching", "shared"],
+     ["--switching shared", "trial 'h110' has a stimulation protocol of its own"]),
+    # impossible with the dataset
+    ("cv-one-trial", ["compare", "one-trial", *HZE, "--cv"],
+     ["--cv", "two MTC lengths", "1 trial(s)"]),
+    ("cv-one-length", ["compare", "one-length", *HZE, "--cv"],
+     ["--cv", "two MTC lengths", "2 trial(s) at one MTC length (61.5 mm)"]),
+    # names checked before the comparison
+    ("profile-unknown-parameter", ["profile", "small", *PROF, "--parameter", "activation.mm"],
+     ["--parameter: activation.mm not a free model parameter", "free: ce.A_rel0"]),
+    ("profile-fixed-parameter", ["profile", "small", *PROF, "--parameter", "ce.F_max"],
+     ["--parameter: ce.F_max", "held fixed", "--fit"]),
+    ("profile-level-2", ["profile", "small", *PROF, "--level", "2"], ["--level 2", "< 1"]),
+    ("recover-unknown-generator", ["recover", "small", *HZE, "--generator",
+                                   "zajac/haeufle2014/haeufle2014"],
+     ["--generator: zajac/haeufle2014/haeufle2014 not among the compared combinations"]),
+    ("recover-generator-not-a-combination", ["recover", "small", *HZE, "--generator", "hatze"],
+     ["--generator: hatze", "ACTIVATION/ECCENTRIC/SERIES"]),
+    ("sensitivity-set-misspelt", ["sensitivity", "--set", "activation.mm=3"],
+     ["--set: no selected combination", "activation.mm"]),
+    ("velocities-set-misspelt", ["velocities", "--set", "activation.mm=3"],
+     ["--set: no selected combination", "activation.mm"]),
+    ("velocities-set-other-model", ["velocities", "--activation", "zajac", "--set",
+                                    "activation.m=12"], ["--set", "zajac", "activation.m"]),
+    ("design-set-misspelt", ["design", "--set", "activation.mm=1"], ["--set", "activation.mm"]),
+    ("velocities-fit-of-other-trials", ["velocities", "--dataset", "small", "--fit-result",
+                                        "other-fit"],
+     ["--fit-result", "no fitted switching times for trial(s) h100, h110", "h085"]),
+]
+
+
+@pytest.mark.parametrize("name, argv, words", DATASET_CASES, ids=[c[0] for c in DATASET_CASES])
+def test_refused_before_any_fit(name, argv, words, datasets, capsys, tmp_path, monkeypatch):
+    import musclebench.comparison as comparison
+
+    def no_fit(*a, **k):
+        raise AssertionError("the comparison's fits started before the refusal")
+
+    monkeypatch.setattr(comparison, "run_tasks", no_fit)
+    monkeypatch.chdir(tmp_path)
+    argv = [datasets.get(a, a) for a in argv]
+    t0 = time.perf_counter()
+    code = main(argv)
+    elapsed = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    assert code == 2, (code, err)
+    assert err.startswith("musclebench: error:") and "Traceback" not in err, err
+    for w in words:
+        assert w in err, (w, err)
+    assert out == "" and not list(tmp_path.iterdir())
+    assert elapsed < 15, f"{name} took {elapsed:.1f} s: work started before the refusal"
+
+
+def test_fitting_a_parameter_the_dataset_holds_fixed(datasets, capsys):
+    """The documented way (docs/fitting.md): name it in --fit; then a range for it applies."""
+    code = main(["compare", datasets["small"], *HZE, "--fit", "ce.F_max", "ce.A_rel0",
+                 "--bounds", "ce.F_max=25,35", "--switching", "fixed", "--starts", "1",
+                 "--max-starts", "1", "--max-nfev", "3", "--format", "json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    import json
+
+    fit = json.loads(out)["fits"]["hatze/haeufle2014/haeufle2014"]
+    assert fit["free"] == ["ce.F_max", "ce.A_rel0"]
+    assert 25 <= fit["values"]["ce.F_max"] <= 35
+
+
+def test_failed_bootstrap_keeps_the_ranking(datasets, capsys, tmp_path, monkeypatch):
+    """A bootstrap that cannot run after the comparison (here: the generating fit's curves
+    cannot be simulated) keeps, prints and writes the ranking, reports the failure, and
+    decides no role."""
+    import json
+
+    import musclebench.bootstrap as bootstrap
+    from musclebench.errors import SimulationError
+
+    def fail(*a, **k):
+        raise SimulationError("no equilibrium at t = 0 s (injected)")
+
+    monkeypatch.setattr(bootstrap, "fitted_curves", fail)
+    out_dir = tmp_path / "out"
+    code = main(["compare", datasets["small"], "--activation", "hatze,zajac", "--eccentric",
+                 "haeufle2014", "--series", "haeufle2014", "--starts", "1", "--max-starts",
+                 "1", "--max-nfev", "3", "--bootstrap", "3", "--output", str(out_dir)])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "hatze/haeufle2014/haeufle2014  ok" in out
+    assert "failed: bootstrap: no equilibrium at t = 0 s (injected)" in out
+    assert "warning: the bootstrap failed" in err and "ranking is kept" in err
+    doc = json.loads((out_dir / "ranking.json").read_text())
+    assert [r["combination"] for r in doc["ranking"]] and doc["bootstrap"]["failures"] == [
+        "bootstrap: no equilibrium at t = 0 s (injected)"]
+    assert not any(r["decided"] for r in doc["verdict"]["roles"].values())
+    assert "Not run: bootstrap: no equilibrium" in (out_dir / "report.md").read_text()

@@ -166,8 +166,15 @@ def tiny_dataset(tmp_path_factory):
 
 
 def test_bare_fix_is_not_fitted_and_stays_at_the_preset(tiny_dataset, tmp_path, capsys):
-    out = tmp_path / "out"
+    # --fit tau,beta with --fix tau was "tau held"; a --fit name that a --fix holds is refused
+    # now (it could not take effect), so --fix holds a parameter fitted by default here
     assert main(["--quiet", "compare", str(tiny_dataset), *ZAJAC, *TINY,
+                 "--fix", "activation.tau"]) == 2
+    assert "--fit activation.tau: activation.tau is also held by --fix" in \
+        capsys.readouterr().err
+    out = tmp_path / "out"
+    no_fit = TINY[:TINY.index("--fit")]
+    assert main(["--quiet", "compare", str(tiny_dataset), *ZAJAC, *no_fit,
                  "--fix", "activation.tau", "--output", str(out), "--format", "csv"]) == 0
     capsys.readouterr()
     rows = {r["parameter"]: r for r in csv.DictReader((out / "parameters.csv").open())}

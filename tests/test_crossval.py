@@ -57,10 +57,39 @@ def test_cv_enters_the_verdict_and_the_json(dataset, cv):
     assert blob["verdict"]["cv_best"] == TRUTH
 
 
-def test_cv_needs_two_trials(dataset):
-    with pytest.raises(mb.errors.FitError, match="at least two trials"):
+def test_cv_needs_two_lengths(dataset):
+    with pytest.raises(mb.errors.FitError, match="needs trials at two MTC lengths at least; "
+                                                  "dataset 'cv' has 1 trial"):
         cross_validate(dataset.subset(["a"]), [mb.combination(*TRUTH.split("/"))],
                        CompareSettings())
+
+
+def test_cv_holds_out_every_trial_at_a_length(dataset, monkeypatch):
+    """Repeated trials at one length form one fold: holding out one of them would leave its
+    length in the training set, and the score would not be leave-one-length-out."""
+    from musclebench import crossval
+    from musclebench.data.dataset import Dataset, Trial
+
+    a, b, c = dataset.trials
+    ds = Dataset(None, dataset.metadata, (a, c, Trial("a2", a.l_mtc, b.time, b.force)))
+    assert crossval.length_folds(ds) == [("a", "a2"), ("c",)]
+    same = Dataset(None, dataset.metadata, (a, Trial("a2", a.l_mtc, b.time, b.force)))
+    with pytest.raises(mb.errors.FitError, match=r"2 trial\(s\) at one MTC length \(54.1 mm\)"):
+        crossval.length_folds(same)
+    fold = crossval.cv_fold(ds, mb.combination(*TRUTH.split("/")), ("a", "a2"),
+                            CompareSettings(starts=1, max_nfev=3))
+    assert fold.status == "ok" and fold.held_out == "a+a2" and fold.test_points == 2 * 301
+    held = []
+
+    def tasks_of(tasks, **kw):
+        held.extend(args[2] for _, args in tasks)
+        return [crossval.FoldResult(args[1].name, "+".join(args[2]), "failed", "not run")
+                for _, args in tasks]
+
+    monkeypatch.setattr(crossval, "run_tasks", tasks_of)
+    out = crossval.cross_validate(ds, [mb.combination(*TRUTH.split("/"))], CompareSettings())
+    assert held == [("a", "a2"), ("c",)]
+    assert [f.held_out for f in out.folds[TRUTH]] == ["a+a2", "c"]
 
 
 def test_block_resample_keeps_blocks_and_values():

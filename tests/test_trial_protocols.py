@@ -89,12 +89,12 @@ def test_the_fit_uses_each_trials_own_protocol(written, tmp_path):
 
 
 def test_shared_switching_refuses_trials_with_their_own_protocol(written):
+    # refused before any fit (it was a failed row for every combination)
     comb = mb.combination(*TRUTH.split("/"))
-    ranking = mb.compare(load_dataset(written), combos=[comb], starts=1, max_starts=1,
-                         switching="shared", fit=["activation.tau"])
-    res = ranking.results[comb.name]
-    assert res.status == "failed"
-    assert "--switching shared" in res.message and "trial 'b'" in res.message
+    with pytest.raises(mb.errors.FitError, match=r"--switching shared: .* trial 'b' has a "
+                                                  r"stimulation protocol of its own"):
+        mb.compare(load_dataset(written), combos=[comb], starts=1, max_starts=1,
+                   switching="shared", fit=["activation.tau"])
 
 
 def test_summary_counts_the_trials_with_their_own_protocol(written):

@@ -68,8 +68,23 @@ def combinations_from(args) -> list:
     if fit_comb and not any(getattr(args, r, None) for r in ("activation", "eccentric",
                                                                "series")):
         defaults = fit_comb.split("/")
-    return combinations(None, _names(args.activation, defaults[0]),
-                        _names(args.eccentric, defaults[1]), _names(args.series, defaults[2]))
+    combos = combinations(None, _names(args.activation, defaults[0]),
+                          _names(args.eccentric, defaults[1]), _names(args.series, defaults[2]))
+    check_set_names(args, combos)
+    return combos
+
+
+def check_set_names(args, combos) -> None:
+    """A ``--set`` name no selected combination has is refused (not silently dropped)."""
+    from ..errors import ParameterError
+    from ._common import parse_assignments
+
+    given = parse_assignments(getattr(args, "set", None))
+    known = set().union(*(c.specs() for c in combos))
+    unknown = [n for n in given if n not in known]
+    if unknown:
+        raise ParameterError(f"--set: no selected combination ({', '.join(c.name for c in combos)}"
+                             f") has parameter(s) {', '.join(unknown)}")
 
 
 def setup(args) -> dict[str, Any]:
@@ -116,6 +131,22 @@ def setup(args) -> dict[str, Any]:
     values.update(parse_assignments(getattr(args, "set", None)))
     info["values"] = values
     return info
+
+
+def check_fit_trials(values, trial_ids, source: str) -> None:
+    """Fitted per-trial switching times (``switch.<trial>.t_on``), where they replace the
+    nominal ones, must be there for every trial of the dataset: a fit of other trials is
+    refused, not silently replaced by the nominal times."""
+    from ..errors import ParameterError
+
+    fitted = {k[len("switch."):].rsplit(".", 1)[0] for k in values
+              if k.startswith("switch.") and k.endswith((".t_on", ".t_off")) and k.count(".") >= 2}
+    missing = [t for t in trial_ids or () if t not in fitted]
+    if fitted and missing:
+        raise ParameterError(f"--fit-result {source}: no fitted switching times for trial(s) "
+                             f"{', '.join(missing)} of the dataset (the fit has "
+                             f"{', '.join(sorted(fitted))}); was it fitted to another "
+                             "dataset?")
 
 
 def parameters_for(comb, info):

@@ -270,6 +270,8 @@ def _recover(args: Any) -> None:
 def _profile(args: Any) -> None:
     names_given(args, "--parameter")
     integer("--points", args.points, 1, MAX_PROFILE_POINTS, "every point is a fit")
+    finite("--level", args.level, lo=0.0, hi=1.0, lo_open=True, hi_open=True,
+           what="a confidence level")
     _fit_options(args, "profile", ("fits", "profiles", "figures"),
                  ("profile.json", "profile.csv", "intervals.csv", "report.md"))
 
@@ -378,6 +380,9 @@ def _emd(args: Any) -> None:
         raise UsageError(f"--seed {args.seed}: must be a non-negative integer")
     if args.fit_result:
         input_path("--fit-result", args.fit_result)
+        if args.fit:
+            raise UsageError("--fit and --fit-result: the model-based estimate comes from one "
+                             "of them (--fit fits the reference combination now); give one")
     output_dir("--output", args.output)
 
 

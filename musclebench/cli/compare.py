@@ -45,6 +45,11 @@ def run(args) -> int:
     if args.resume and not args.output:
         raise MusclebenchError("--resume needs --output DIR (where the finished fits are saved)")
     dataset = load_dataset(args.path)
+    folds = None
+    if args.cv:  # before any fit: a dataset cross-validation cannot split is refused now
+        from ..crossval import length_folds
+
+        folds = length_folds(dataset)
     combos = selected_combinations(args, get_registry())
     options = fit_kwargs(args, dataset)
     jobs = options["jobs"]
@@ -57,23 +62,30 @@ def run(args) -> int:
     if args.cv:
         from ..crossval import cross_validate
 
-        info(f"musclebench: cross-validation: {len(combos) * len(dataset.trials)} fits "
-              f"({len(combos)} combinations x {len(dataset.trials)} held-out trials)")
+        info(f"musclebench: cross-validation: {len(combos) * len(folds)} fits "
+              f"({len(combos)} combinations x {len(folds)} held-out lengths)")
         ranking.cv = cross_validate(dataset, combos, ranking.settings, jobs=jobs,
                                     scheduler=args.scheduler,
-                                    progress=Progress(len(combos) * len(dataset.trials)),
+                                    progress=Progress(len(combos) * len(folds)),
                                     fit_timeout=args.fit_timeout or None, isolate=True)
     if args.bootstrap:
-        from ..bootstrap import bootstrap, leading
+        from ..bootstrap import BootstrapResult, bootstrap, leading
 
         n_leading = len(leading(ranking))
         n_fits = args.bootstrap * n_leading
         info(f"musclebench: bootstrap: {n_fits} fits ({args.bootstrap} replicates x "
               f"{n_leading} leading combinations)")
-        ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
-                                      seed=args.seed, jobs=jobs, scheduler=args.scheduler,
-                                      progress=Progress(n_fits),
-                                      fit_timeout=args.fit_timeout or None, isolate=True)
+        try:
+            ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
+                                          seed=args.seed, jobs=jobs, scheduler=args.scheduler,
+                                          progress=Progress(n_fits),
+                                          fit_timeout=args.fit_timeout or None, isolate=True)
+        except MusclebenchError as exc:  # keep (and write) the ranking; no verdict is decided
+            ranking.bootstrap = BootstrapResult.failed(dataset.name, args.bootstrap, args.seed,
+                                                       str(exc))
+            print(f"musclebench: warning: the bootstrap failed ({printable(str(exc))}); the "
+                  "ranking is kept, and with no replicate won no role counts as decided",
+                  file=sys.stderr)
     if args.subsets:
         from ..subsets import select_subsets
 
@@ -104,8 +116,12 @@ def run(args) -> int:
                                                   "worst_fold", "failed_folds"], floatfmt=".5g"))
         if ranking.bootstrap is not None:
             b = ranking.bootstrap
-            emit(f"bootstrap ({b.n} replicates of {b.generating}; winners by corrected AIC): "
-                 + "; ".join(f"{c} {v:.2f}" for c, v in b.frequencies().items()) + "\n")
+            if b.generating:
+                emit(f"bootstrap ({b.n} replicates of {b.generating}; winners by corrected "
+                     "AIC): " + "; ".join(f"{c} {v:.2f}" for c, v in b.frequencies().items())
+                     + "\n")
+            else:
+                emit(f"failed: {printable(b.failures[0])}\n")
         if ranking.subsets is not None:
             from ..subsets import SUBSET_COLUMNS
 

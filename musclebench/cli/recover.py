@@ -50,8 +50,11 @@ def run(args) -> int:
     from ..registry import get_registry
     from ..files import dumps, printable
 
+    from ..recovery import check_generators
+
     dataset = load_dataset(args.path)
     combos = selected_combinations(args, get_registry())
+    check_generators(names(args.generator), combos)  # before the comparison's fits
     options = fit_kwargs(args, dataset, combos)
     ranking = compare(dataset, combos=combos, output=args.output, resume=args.resume,
                       progress=Progress(len(combos)), isolate=True,

@@ -39,6 +39,8 @@ def run(args) -> int:
     from ..simulate import Protocol
 
     info = _cli.setup(args)
+    if info["fit"] is not None:  # its switching times replace the nominal ones per trial
+        _cli.check_fit_trials(info["fit"].values, info["trial_ids"], args.fit_result)
     combs = _cli.combinations_from(args)
     rows, results = [], []
     for comb in combs:

@@ -31,7 +31,7 @@ from .defaults import DEFAULT_WINDOW
 from ..simulate import MAX_STEPS, Protocol
 
 __all__ = ["FitProblem", "FreeParameter", "lmfit_name", "SWITCHING_MODES", "DEFAULT_WINDOW",
-           "WEIGHTINGS"]
+           "WEIGHTINGS", "fitted_model_names"]
 
 SWITCHING_MODES = ("per-trial", "shared", "fixed")
 #: Switching times are fitted within [nominal − 50 ms, nominal + 50 ms]. Recorded switch-off
@@ -58,6 +58,21 @@ def _narrowed(free: list[FreeParameter], ranges: Mapping[str, tuple[float, float
                                  f"bounds [{p.lower:g}, {p.upper:g}]")
         out.append(replace(p, value=min(max(p.value, lo), hi), lower=lo, upper=hi))
     return out
+
+
+def fitted_model_names(combination: Combination, dataset_fixed: Mapping[str, float],
+                       fit: Optional[Sequence[str]] = None,
+                       fix: Optional[Mapping[str, float]] = None) -> list[str]:
+    """The model parameters a fit of ``combination`` varies: ``fit`` (those the combination
+    has) or else its defaults, less those held by ``fix``; the dataset's fixed parameters
+    (``dataset_fixed``) are held unless ``fit`` names them (then their value is the start).
+    Switching times are not included."""
+    specs = combination.specs()
+    held = dict(fix or {})
+    if fit is None:
+        held.update(dataset_fixed)
+        return [n for n in combination.fitted_by_default() if n not in held]
+    return [n for n in fit if n in specs and n not in held]
 
 
 def _check_modes(switching: str, weighting: str) -> None:
@@ -117,15 +132,13 @@ class FitProblem:
         fixed.update(fix or {})
         fixed = {k: v for k, v in fixed.items() if k in specs}  # other combinations' parameters
         base = combination.parameters(dataset.preset, fixed)
-        if fit is None:
-            names = [n for n in combination.fitted_by_default() if n not in fixed]
-        else:
+        if fit is not None:
             unknown = [n for n in fit if n not in specs]
             if unknown:
                 raise ParameterError(
                     f"--fit: {combination.name} has no parameter {', '.join(map(repr, unknown))}"
                 )
-            names = [n for n in fit if n not in (fix or {})]
+        names = fitted_model_names(combination, dataset.fixed_parameters, fit, fix)
         times = [np.ascontiguousarray(t.time, dtype=float) for t in trials]
         setups = []
         for t, ts in zip(trials, times):

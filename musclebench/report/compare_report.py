@@ -193,14 +193,18 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
         )
     if ranking.cv is not None:
         lines += ["", "## Leave-one-length-out cross-validation", "",
-                  "Each combination fitted without one trial, then predicting it (only the "
-                  "held-out trial's switching times fitted); ranked by the held-out RMSE.", "",
+                  "Each combination fitted without the trials at one MTC length, then "
+                  "predicting them (only the held-out trials' switching times fitted); ranked "
+                  "by the held-out RMSE.", "",
                   "| CV rank | combination | held-out RMSE [N] | worst held-out trial | "
                   "failed folds |", "|---|---|---|---|---|"]
         for r in ranking.cv.rows():
             lines.append(f"| {_f(r['cv_rank'])} | {r['combination']} | {_f(r['cv_rmse_N'])} | "
                          f"{_f(r['worst_fold'])} | {r['failed_folds']} |")
-    if ranking.bootstrap is not None:
+    if ranking.bootstrap is not None and not ranking.bootstrap.generating:
+        lines += ["", "## Bootstrap of the verdict", "",
+                  f"Not run: {ranking.bootstrap.failures[0]}. No role counts as decided."]
+    elif ranking.bootstrap is not None:
         b = ranking.bootstrap
         lines += ["", "## Bootstrap of the verdict", "",
                   f"{b.n} replicates: the curves of {b.generating} plus its residuals, "

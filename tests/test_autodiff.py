@@ -1027,3 +1027,135 @@ def test_generated_source_is_inspectable_and_fingerprinted():
 
     digest = hashlib.sha256(Path(autodiff.__file__).read_bytes()).hexdigest()[:16]
     assert autodiff.GENERATOR_VERSION.endswith(digest)
+
+
+# ---- more constructs and the API edges --------------------------------------------------------------
+ORIGIN = Rec(0.5, -1.0)
+
+
+def _interp(x, xs, ys):
+    for i in range(len(xs) - 1):
+        if x < xs[i + 1]:
+            return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[len(ys) - 1]
+
+
+XS = np.array([0.0, 1.0, 2.0, 3.0])
+YS = np.array([0.0, 2.0, 3.0, 7.0])
+
+
+def table_to_helper(x):
+    """A lookup table passed to a helper, a named-tuple constant, annotated and multiple
+    assignment."""
+    a = b = x * ORIGIN.k
+    c: float = a + b + ORIGIN.m
+    return _interp(x, XS, YS) + c
+
+
+def test_tables_passed_to_helpers_named_tuple_constants_multiple_assignment():
+    t = tangent(table_to_helper)
+    out, d = t(1.5, 1.0)
+    assert out == table_to_helper(1.5)
+    assert d == pytest.approx(1.0 + 2 * ORIGIN.k, rel=1e-14)
+    tc = jittable(t, numba.njit, {})
+    assert tc(2.5, 1.0) == t(2.5, 1.0) == (pytest.approx(5.0 + 2.5 - 1.0), 4.0 + 1.0)
+
+
+def reassigns_inactive(x, s):
+    s = s * x
+    return s
+
+
+def test_an_inactive_parameter_reassigned_a_differentiated_value_starts_from_zero():
+    t = tangent(reassigns_inactive, inactive=("s",))
+    assert t(2.0, 3.0, 1.0, 99.0) == (6.0, 3.0)  # s_d = 99 is never read
+    assert tangent(reassigns_inactive)(2.0, 3.0, 1.0, 1.0) == (6.0, 5.0)
+
+
+def for_enumerate(x):
+    s = 0.0
+    for i in enumerate((x, x)):  # <- here
+        s += x
+    return s
+
+
+def in_test(x):
+    if x in (1.0, 2.0):  # <- here
+        return 0.0
+    return x
+
+
+def min_of_tuple(x):
+    return min(x)  # <- here
+
+
+def bool_value(x, y):
+    return x or y  # <- here
+
+
+def bad_keyword(x):
+    return _sq_helper(x, size=2.0)  # <- here
+
+
+@pytest.mark.parametrize("f,construct", [(in_test, "'in' test"), (min_of_tuple, "tuple"),
+                                         (bool_value, "and/or"), (bad_keyword, "'size'"),
+                                         (for_enumerate, "for loop over anything but")])
+def test_more_unsupported(f, construct):
+    with pytest.raises(NotDifferentiable) as info:
+        tangent(f)
+    assert info.value.lineno == _marked_line(f) and construct in str(info.value)
+
+
+def even_odd(x, n):
+    if n <= 0:
+        return x
+    return template_odd(2.0 * x, n - 1)  # noqa: F821
+
+
+def odd_even(x, n):
+    if n <= 0:
+        return -x
+    return template_even(x * x, n - 1)  # noqa: F821
+
+
+def test_bind_and_mutual_recursion_in_a_namespace():
+    """Two template functions calling each other by their bound names; bind() generates the
+    tangent of a name bound in the namespace."""
+    import types
+
+    ns: dict = {}
+    ns["template_even"] = types.FunctionType(even_odd.__code__, ns, "even_odd")
+    ns["template_odd"] = types.FunctionType(odd_even.__code__, ns, "odd_even")
+    d = Differentiator(ns)
+    t = d.bind("template_even")
+    assert ns["template_even_jvp"] is t and "template_odd_jvp" in ns
+    # even(x, 2) = odd(2x, 1) = even(4x², 0) = 4x²
+    out, dx = t(1.5, 2, 1.0, 0.0)
+    assert out == 4 * 1.5 ** 2 and dx == pytest.approx(8 * 1.5, rel=1e-15)
+    # a law bound under a kernel name: standalone in its own module, bound by the name rule
+    ns2 = {"f_isom": elements.f_isom}
+    t2 = Differentiator(ns2).bind("f_isom")
+    assert ns2["f_isom_jvp"] is t2 and t2.__globals__ is not ns2
+    with pytest.raises(KeyError):
+        Differentiator(ns2).bind("nothing")
+    with pytest.raises(ValueError):
+        Differentiator().bind("f_isom")
+
+
+def test_a_bad_equality_mode_is_refused():
+    with pytest.raises(ValueError, match="equality"):
+        Differentiator(equality="sometimes")
+
+
+def test_primal_subexpressions_are_computed_once():
+    """Three-address form: the tangent code calls each primal function (exp, tanh, the helpers)
+    as often as the law does, and every rule reuses the primal result (exp' = exp, tanh' =
+    1 − tanh²)."""
+    reg = get_registry()
+    tanh_law = laws_of(_example("musclebench_tanh_eccentric").TanhEccentric())["force"]
+    for f, name in ((laws_of(reg.get("eccentric", "exponential"))["force"], "math.exp("),
+                    (tanh_law, "math.tanh("), (elements.f_isom, "math.exp("),
+                    (elements.f_isom, "power(")):
+        law_src = inspect.getsource(f)
+        jvp_src = tangent(f).__musclebench_source__
+        assert jvp_src.count(name) == law_src.count(name), (f, name)

@@ -88,9 +88,11 @@ Rules at non-differentiable and singular points
 
 Arguments
 ---------
-An integer or boolean argument needs a tangent of zero (``0.0``) in the call, or its name in
-``inactive`` (its tangent argument is then never read). Parameters listed in ``inactive`` are
-treated as scalar constants.
+The tangent of an argument is read only where the argument enters a differentiable operation:
+an integer or boolean argument used as a count, an index or in conditions never has its
+tangent read; one used in arithmetic (``n * x``) needs a zero tangent in the call (``0.0``), or
+its name in ``inactive``. Parameters listed in ``inactive`` are treated as scalar constants and
+their tangent arguments are never read.
 
 The kernel compiler
 -------------------
@@ -498,6 +500,8 @@ class Differentiator:
         self._bind(jvp_name(name), fn)
         for ns, bname in pending.fixups:
             ns[bname] = fn
+            if ns is self.namespace:
+                self.bound[bname] = fn
         return fn
 
 
@@ -908,6 +912,9 @@ class _Generator:
         if isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and \
                 it.func.id not in self.locals and self._lookup(it.func.id)[1] is range:
             return SCALAR
+        if isinstance(it, ast.Call):
+            raise _Unsupported(it, "a for loop over anything but range(...) or a constant "
+                               "tuple")
         if self.active(it):
             raise _Unsupported(it, "a for loop over a differentiated tuple (loop over "
                                "range(len(...)) and subscript it)")

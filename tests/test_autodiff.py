@@ -1153,9 +1153,10 @@ def test_primal_subexpressions_are_computed_once():
     1 − tanh²)."""
     reg = get_registry()
     tanh_law = laws_of(_example("musclebench_tanh_eccentric").TanhEccentric())["force"]
-    for f, name in ((laws_of(reg.get("eccentric", "exponential"))["force"], "math.exp("),
-                    (tanh_law, "math.tanh("), (elements.f_isom, "math.exp("),
-                    (elements.f_isom, "power(")):
+    for f, name, called in (
+            (laws_of(reg.get("eccentric", "exponential"))["force"], "math.exp(", "math.exp("),
+            (tanh_law, "math.tanh(", "math.tanh("), (elements.f_isom, "math.exp(", "math.exp("),
+            (elements.f_isom, "power(", "power_jvp(")):
         law_src = inspect.getsource(f)
         jvp_src = tangent(f).__musclebench_source__
-        assert jvp_src.count(name) == law_src.count(name), (f, name)
+        assert jvp_src.count(called) == law_src.count(name) > 0, (f, name)

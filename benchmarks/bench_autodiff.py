@@ -3,8 +3,9 @@
 For every distinct law of the built-in sub-models and the core laws the kernel binds, one numba
 loop calls the compiled law (as the kernel compiles it: ``jittable`` with
 ``numba.njit(inline="always")``) at N states spanning its branches, another calls its compiled
-tangent at the same states, and the median time per call of each is printed side by side with
-the ratio tangent/primal, for two kinds of direction:
+tangent at the same states, and the time per call of each (the best of the repeats: on a
+shared machine the least disturbed one) is printed side by side with the ratio tangent/primal,
+for two kinds of direction:
 
 - *full*: every input and every parameter field has a non-zero tangent;
 - *one field*: the tangent is zero everywhere except one parameter field (what the kernel's
@@ -149,7 +150,7 @@ def loop_tangent({sig}, {sig_d}, n_calls, reps):
     return numba.njit(ns["loop_primal"]), numba.njit(ns["loop_tangent"]), arrays_in
 
 
-def median_time(fn, args, repeats):
+def best_time(fn, args, repeats):
     gc.disable()
     try:
         times = []
@@ -157,7 +158,7 @@ def median_time(fn, args, repeats):
             t0 = time.perf_counter()
             fn(*args)
             times.append(time.perf_counter() - t0)
-        return statistics.median(times)
+        return min(times)
     finally:
         gc.enable()
 
@@ -170,7 +171,7 @@ def main() -> None:
     repeats, reps = (5, 20) if opts.quick else (15, 50)
     rng = np.random.default_rng(1)
     print(f"musclebench {mb.__version__}, numba {numba.__version__}, {GENERATOR_VERSION}; "
-          f"{opts.n} states x {reps} passes per timing, median of {repeats}")
+          f"{opts.n} states x {reps} passes per timing, best of {repeats}")
     head = (f"{'law':<36} {'primal ns':>10} {'tangent ns':>11} {'ratio':>6} "
             f"{'1-field ns':>11} {'ratio':>6} {'compile s (law, tangent)':>26}")
     print(head)
@@ -195,9 +196,9 @@ def main() -> None:
         lt(*base, *full_d, *full_rec, opts.n, 1)
         c_tan = time.perf_counter() - t0
         calls = opts.n * reps
-        tp = median_time(lp, base + [opts.n, reps], repeats) / calls * 1e9
-        tt = median_time(lt, base + full_d + full_rec + [opts.n, reps], repeats) / calls * 1e9
-        t1 = median_time(lt, base + one_d + one_rec + [opts.n, reps], repeats) / calls * 1e9
+        tp = best_time(lp, base + [opts.n, reps], repeats) / calls * 1e9
+        tt = best_time(lt, base + full_d + full_rec + [opts.n, reps], repeats) / calls * 1e9
+        t1 = best_time(lt, base + one_d + one_rec + [opts.n, reps], repeats) / calls * 1e9
         ratios.append(tt / tp)
         ratios1.append(t1 / tp)
         print(f"{label:<36} {tp:>10.2f} {tt:>11.2f} {tt / tp:>6.2f} {t1:>11.2f} {t1 / tp:>6.2f} "

@@ -1,9 +1,11 @@
 """Finding a sub-model's laws, fingerprinting their source, and preparing them for numba.
 
 A law is a ``@staticmethod`` found through the sub-model's class hierarchy, so a subclass that
-overrides a law always runs its override. The fingerprint of a law covers its own source (or
-bytecode), the values of the module-level constants it reads and, recursively, the helper
-functions it calls, so that editing any of them yields a new kernel rather than stale code.
+overrides a law always runs its override; of two alternative laws (``force`` and
+``hyperbola``, ``sde_force`` and ``damping``) the most derived definition wins. The
+fingerprint of a law covers its own source (or bytecode), the values of the module-level
+constants it reads and, recursively, the helper functions it calls, so that editing any of
+them yields a new kernel rather than stale code.
 """
 from __future__ import annotations
 
@@ -14,9 +16,18 @@ import types
 from typing import Callable, Optional
 
 from ..errors import PluginError
-from ..model.roles import LAWS
+from ..model.roles import ALTERNATIVES, LAWS
 
 _SCALARS = (bool, int, float, complex, str, bytes, type(None))
+
+
+def _definition(submodel: object, name: str) -> Optional[tuple[int, type, object]]:
+    """(position in the class's MRO, class, attribute) of the most derived class that defines
+    ``name``, or ``None`` if none does."""
+    for depth, klass in enumerate(type(submodel).__mro__):
+        if name in vars(klass):
+            return depth, klass, vars(klass)[name]
+    return None
 
 
 def law_function(submodel: object, name: str) -> Optional[Callable]:
@@ -26,38 +37,69 @@ def law_function(submodel: object, name: str) -> Optional[Callable]:
     ------
     PluginError
         If the attribute is something other than a static method (a method taking ``self``
-        cannot be compiled) or ``None``.
+        cannot be compiled) or ``None``, or if it is set on the instance rather than the class
+        (the kernel is composed from the class's laws, so an instance attribute would be
+        silently ignored).
     """
-    for klass in type(submodel).__mro__:
-        if name in vars(klass):
-            attr = vars(klass)[name]
-            if attr is None:
-                return None
-            if isinstance(attr, staticmethod):
-                return attr.__func__
-            where = f"{klass.__module__}.{klass.__qualname__}.{name}"
-            raise PluginError(
-                f"{submodel.role} {submodel.name!r}: law {name!r} ({where}) must be a "  # type: ignore[attr-defined]
-                "@staticmethod of floats (laws take no self)"
-            )
-    return None
+    if name in getattr(submodel, "__dict__", {}):
+        raise PluginError(
+            f"{submodel.role} {submodel.name!r}: law {name!r} is set on the instance; laws are "  # type: ignore[attr-defined]
+            "@staticmethods of the class (define it in a subclass)"
+        )
+    found = _definition(submodel, name)
+    if found is None:
+        return None
+    _, klass, attr = found
+    if attr is None:
+        return None
+    if isinstance(attr, staticmethod):
+        return attr.__func__
+    where = f"{klass.__module__}.{klass.__qualname__}.{name}"
+    raise PluginError(
+        f"{submodel.role} {submodel.name!r}: law {name!r} ({where}) must be a "  # type: ignore[attr-defined]
+        "@staticmethod of floats (laws take no self)"
+    )
 
 
 def laws_of(submodel: object) -> dict[str, Optional[Callable]]:
-    """Every law of the role of ``submodel``, ``None`` where an optional one is not declared.
+    """Every law of the role of ``submodel``, ``None`` where an optional one is not declared or
+    is overridden by an alternative.
+
+    Of each group of alternative laws (:data:`musclebench.model.roles.ALTERNATIVES`, e.g.
+    ``force`` and ``hyperbola``) exactly one is returned: the one defined in the most derived
+    class of the sub-model's hierarchy, so a subclass of a hyperbola branch that defines
+    ``force`` runs its ``force``.
 
     Raises
     ------
     PluginError
-        If a required law is missing or the role's alternatives are both missing.
+        If a required law is missing, none of a group of alternatives is declared, or one class
+        defines two alternatives (which one is meant cannot be told).
     """
     role = submodel.role  # type: ignore[attr-defined]
     out = {name: law_function(submodel, name) for name, _ in LAWS[role]}
     missing = [n for n, required in LAWS[role] if required and out[n] is None]
-    if role == "eccentric" and out["force"] is None and out["hyperbola"] is None:
-        missing.append("force (or hyperbola)")
-    if role == "series" and out["damping"] is None and out["sde_force"] is None:
-        missing.append("sde_force (or damping)")
+    for group in ALTERNATIVES[role]:
+        defined = []
+        for law in group:
+            if out[law] is not None:
+                depth, klass, _ = _definition(submodel, law)  # type: ignore[misc]
+                defined.append((depth, klass, law))
+        if not defined:
+            missing.append(f"{group[0]} (or {' or '.join(group[1:])})")
+            continue
+        depth = min(d for d, _, _ in defined)
+        winners = [(klass, law) for d, klass, law in defined if d == depth]
+        if len(winners) > 1:
+            klass = winners[0][0]
+            names = " and ".join(repr(law) for _, law in winners)
+            raise PluginError(
+                f"{role} {submodel.name!r}: {klass.__module__}.{klass.__qualname__} defines "  # type: ignore[attr-defined]
+                f"both laws {names}, which are alternatives; define only one (set the other to "
+                "None)")
+        for _, _, law in defined:
+            if law != winners[0][1]:
+                out[law] = None
     if missing:
         raise PluginError(
             f"{role} {submodel.name!r} does not define the law(s) {', '.join(missing)}"  # type: ignore[attr-defined]

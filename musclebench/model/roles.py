@@ -10,7 +10,8 @@ the core knows a sub-model by name. docs/plugins.md is the guide.
 """
 from __future__ import annotations
 
-from typing import Callable, ClassVar, Optional, Sequence
+from types import MappingProxyType
+from typing import Callable, ClassVar, Mapping, Optional, Sequence
 
 from ..parameters import ParameterSet
 
@@ -23,6 +24,29 @@ LAWS: dict[str, tuple[tuple[str, bool], ...]] = {
     "eccentric": (("force", False), ("hyperbola", False)),
     "series": (("see_force", True), ("slack_length", True), ("damping", False),
                ("sde_force", False)),
+}
+
+#: Laws of a role that are alternatives to one another: exactly one of each group is used. If a
+#: class hierarchy defines more than one, the definition in the most derived class wins (a
+#: subclass of a hyperbola branch that defines ``force`` runs its ``force``); two of a group
+#: defined in one class are refused. Setting a law to ``None`` in a subclass removes it.
+ALTERNATIVES: dict[str, tuple[tuple[str, ...], ...]] = {
+    "activation": (),
+    "eccentric": (("force", "hyperbola"),),
+    "series": (("sde_force", "damping"),),
+}
+
+#: The arguments of every law, as the kernel passes them (positionally). ``ce`` is the record of
+#: the core parameters, ``p`` that of the sub-model's own, ``x`` the activation state tuple:
+#: the attributes a law reads from ``ce`` and ``p`` (and the entries of ``x``) are checked
+#: against the parameter sets (and ``state_names``) when the plugin registers.
+LAW_ARGUMENTS: dict[str, dict[str, tuple[str, ...]]] = {
+    "activation": {"initial_state": ("p",), "derivative": ("x", "sigma", "l_ce", "ce", "p"),
+                   "activity": ("x", "l_ce", "ce", "p")},
+    "eccentric": {"force": ("v", "q", "fisom", "a_rel", "b_rel", "ce", "p"),
+                  "hyperbola": ("q", "fisom", "a_rel", "b_rel", "ce", "p")},
+    "series": {"see_force": ("l_see", "p"), "slack_length": ("p",), "damping": ("ce", "p"),
+               "sde_force": ("dv", "f_ce_pee", "ce", "p")},
 }
 
 Law = Optional[Callable[..., object]]
@@ -46,6 +70,12 @@ class SubModel:
         together (e.g. Hatze's ``c`` and ``eta``).
     citation
         Short reference shown in listings.
+    preset_values
+        ``{preset name: {parameter: value}}``: this sub-model's values in presets registered by
+        other plugins (e.g. ``{"piglet": {"tau_act": 0.02}}``), added to the preset's group
+        ``role:name`` when the registry is built. A value the preset's owner already sets for
+        this sub-model (through its role or ``role:name`` group) cannot be changed: the
+        extension is then refused and reported in :attr:`musclebench.registry.Registry.problems`.
     """
 
     role: ClassVar[str] = ""
@@ -55,6 +85,7 @@ class SubModel:
     exclusive: Sequence[Sequence[str]] = ()
     citation: str = ""
     description: str = ""
+    preset_values: Mapping[str, Mapping[str, float]] = MappingProxyType({})
 
     def __repr__(self) -> str:
         return f"<{self.role} {self.name!r}>"
@@ -91,6 +122,9 @@ class EccentricBranch(SubModel):
     ``hyperbola(q, fisom, a_rel, b_rel, ce, p) -> (A_rel_e, B_rel_e)``
         For a Hill hyperbola: its constants. The core derives the force from them and uses the
         closed-form CE velocity where the series element allows it.
+
+    If a class hierarchy defines both, the most derived definition wins (see
+    :data:`ALTERNATIVES`).
     """
 
     role: ClassVar[str] = "eccentric"
@@ -115,6 +149,9 @@ class SeriesElement(SubModel):
         no damping); enables the closed-form CE velocity.
     ``sde_force(dv, f_ce_pee, ce, p) -> float``
         Any other SDE law, F_SDE [N] at SEE elongation rate ``dv`` and F_CE + F_PEE.
+
+    If a class hierarchy defines both ``damping`` and ``sde_force``, the most derived definition
+    wins (see :data:`ALTERNATIVES`).
     """
 
     role: ClassVar[str] = "series"

@@ -162,7 +162,7 @@ class ForwardModel:
                             trial.times, self.rtol, self.max_steps, out, self._info)
         if status != st.OK:
             raise status_error(self.combination, self.kernel, status, self._info, trial.l_mtc,
-                               self.max_steps)
+                               self.max_steps, p)
         return out[0].copy()
 
     def forces(self, x: np.ndarray) -> list[np.ndarray]:

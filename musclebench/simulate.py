@@ -14,8 +14,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 from .errors import IllPosedStateError, ProtocolError, SimulationError
+from .kernel import contract
 from .kernel import status as st
 from .kernel.compose import kernel_for
+from .kernel.laws import laws_of
 from .model.combination import Combination, ModelParameters
 from .protocol import Protocol
 
@@ -37,10 +39,19 @@ COLUMNS = ("F_MTC", "l_CE", "v_CE", "q", "F_CE", "F_PEE", "F_SEE", "F_SDE", "sta
 class ICEResult:
     """Outputs of one simulated ICE, each an array over ``time``.
 
-    Forces in N, lengths in m, velocities in m/s (v < 0 shortening), ``q`` dimensionless,
-    ``state`` the (first) activation state (γ for Hatze, q for Zajac), ``states`` all of them
-    (one row per entry of the activation's ``state_names``). ``n_steps`` counts the accepted
-    integrator steps, ``n_stiff_steps`` those taken by the stiff method.
+    Forces in N, lengths in m, velocities in m/s (v < 0 shortening), ``q`` dimensionless.
+    ``n_steps`` counts the accepted integrator steps, ``n_stiff_steps`` those taken by the
+    stiff method.
+
+    Attributes
+    ----------
+    state
+        The first activation state (γ for Hatze, q for Zajac), shape ``(n_times,)``.
+    states
+        Every activation state, shape ``(len(state_names), n_times)``: row ``i`` is the state
+        named ``state_names[i]`` of the combination's activation model (so ``states[0]`` is
+        ``state``). Set by :func:`simulate_ice`; ``None`` only for a result built by hand.
+        :meth:`columns` names the rows beyond the first ``state2``, ``state3``, ...
     """
 
     time: np.ndarray
@@ -59,6 +70,8 @@ class ICEResult:
     states: Optional[np.ndarray] = None
 
     def columns(self) -> dict[str, np.ndarray]:
+        """Every output by column name: ``time``, then :data:`COLUMNS`, then ``state2``, ...
+        for the activation states beyond the first."""
         cols = {"time": self.time, **{c: getattr(self, c) for c in COLUMNS}}
         if self.states is not None:
             for i in range(1, self.states.shape[0]):
@@ -146,7 +159,7 @@ def simulate_ice(
     status = run_kernel(kernel, combination, p, float(l_mtc), protocol, t, rtol,
                         int(max_steps), out, info)
     if status != st.OK:
-        raise status_error(combination, kernel, status, info, float(l_mtc), max_steps)
+        raise status_error(combination, kernel, status, info, float(l_mtc), max_steps, p)
     rows = {name: out[i] for i, name in enumerate(COLUMNS)}
     return ICEResult(time=t, l_MTC=float(l_mtc), n_steps=int(info[st.INFO_STEPS]),
                      n_stiff_steps=int(info[st.INFO_STIFF_STEPS]),
@@ -180,20 +193,24 @@ def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
     return status
 
 
-#: status → (kernel law name, what was wrong with the value it returned)
+#: status → (kernel law name, what the value it returned is, what it is when finite and invalid)
 _BAD_LAW = {
-    st.BAD_ACTIVITY: ("act_activity", "activity q"),
-    st.BAD_DERIVATIVE: ("act_derivative", "state derivative"),
-    st.BAD_INITIAL: ("act_initial_state", "initial state"),
-    st.BAD_SEE: ("see_force", "SEE force [N]"),
-    st.BAD_SDE: ("ser_sde_force", "SDE force [N]"),
-    st.BAD_DAMPING: ("ser_damping", "damping d_max [N s/m]"),
+    st.BAD_ACTIVITY: ("act_activity", "activity q", "not positive"),
+    st.BAD_DERIVATIVE: ("act_derivative", "state derivative", None),
+    st.BAD_INITIAL: ("act_initial_state", "initial state", None),
+    st.BAD_SEE: ("see_force", "SEE force [N]", "negative"),
+    st.BAD_SDE: ("ser_sde_force", "SDE force [N]", None),
+    st.BAD_DAMPING: ("ser_damping", "damping d_max [N s/m]", "negative"),
 }
 
 
 def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc: float,
-                 max_steps: int) -> SimulationError:
-    """The typed error for a kernel status, naming where it happened and which law failed."""
+                 max_steps: int, p: Optional[np.ndarray] = None) -> SimulationError:
+    """The typed error for a kernel status, naming where it happened and which law failed.
+
+    ``p``, the parameter vector of the ICE, lets the message of a broken role contract name the
+    state and the values (:func:`musclebench.kernel.contract.diagnose`).
+    """
     t, l, q, value = (float(info[st.INFO_T]), float(info[st.INFO_L]), float(info[st.INFO_Q]),
                       float(info[st.INFO_VALUE]))
     where = f"at t = {t:.6g} s (l_CE = {l:.6g} m, q = {q:.4g})"
@@ -218,16 +235,28 @@ def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc
         err.infeasible = True
         return err
     if status == st.BAD_ECCENTRIC:
-        law = "ecc_hyperbola" if kernel.laws["ecc_force"].__name__ == "_stub_force" else "ecc_force"
-        return SimulationError(_bad_law(comb, kernel, "eccentric", law,
-                                        "eccentric CE force or hyperbola constant", value, where))
+        if laws_of(comb.eccentric)["hyperbola"] is not None:
+            if math.isfinite(value):  # finite constants whose hyperbola gives a negative force
+                return SimulationError(_bad_law(
+                    comb, kernel, "eccentric", "ecc_hyperbola", None, value, where,
+                    text=f"returned hyperbola constants that give a negative eccentric CE force "
+                         f"F_CE/F_max = {value:.6g}"))
+            return SimulationError(_bad_law(comb, kernel, "eccentric", "ecc_hyperbola",
+                                            "constant of its eccentric hyperbola (A_rel_e or "
+                                            "B_rel_e)", value, where))
+        return SimulationError(_bad_law(comb, kernel, "eccentric", "ecc_force",
+                                        "eccentric CE force F_CE/F_max", value, where,
+                                        invalid="negative"))
+    if status in contract.CONTRACT_ROLES or status == st.NOT_BALANCED:
+        return SimulationError(_contract_message(comb, kernel, status, value, t, l, q, where, p))
     if status == st.BAD_CORE:
         return SimulationError(
             f"{comb.name}: a core element law (F_isom, F_PEE or the Hill constants) returned "
             f"{value!r} {where}: check the ce.* parameters")
     if status in _BAD_LAW:
-        law, what = _BAD_LAW[status]
-        return SimulationError(_bad_law(comb, kernel, _ROLE_OF[law], law, what, value, where))
+        law, what, invalid = _BAD_LAW[status]
+        return SimulationError(_bad_law(comb, kernel, _ROLE_OF[law], law, what, value, where,
+                                        invalid=invalid))
     return SimulationError(f"{comb.name}: kernel status {status} {where}")
 
 
@@ -236,13 +265,37 @@ _ROLE_OF = {"act_activity": "activation", "act_derivative": "activation",
             "ser_sde_force": "series", "ser_damping": "series"}
 
 
-def _bad_law(comb, kernel, role, law, what, value, where) -> str:
+def _bad_law(comb, kernel, role, law, what, value, where, invalid=None, text=None) -> str:
+    """"<role> sub-model <name>: its law <Class.law> returned <value> as the <what>[, which is
+    <invalid>] <where> (module ...)": NaN, an infinite value, or a finite one that is
+    ``invalid`` (negative, not positive); ``text`` replaces everything after the law's name."""
     f = kernel.laws[law]
     sub = comb.submodel(role)
-    kind = "NaN" if value != value else ("an infinite value" if math.isinf(value) else
-                                          f"{value:.6g}")
-    return (f"{role} sub-model {sub.name!r}: its law {f.__qualname__} returned {kind} as the "
-            f"{what} {where} (module {f.__module__})")
+    if text is None:
+        if value != value:
+            text = f"returned NaN as the {what}"
+        elif math.isinf(value):
+            text = f"returned an infinite value ({value}) as the {what}"
+        else:
+            text = f"returned {value:.6g} as the {what}"
+            if invalid:
+                text += f", which is {invalid},"
+    return (f"{role} sub-model {sub.name!r}: its law {f.__qualname__} {text} {where} (module "
+            f"{f.__module__})")
+
+
+def _contract_message(comb, kernel, status, value, t, l, q, where, p) -> str:
+    """A broken role contract: where an ICE found it (no root of the force balance), or in the
+    check at its start (diagnosed uncompiled)."""
+    if status == st.NOT_BALANCED:  # found during the ICE, at its state
+        return contract.unbalanced(comb, p, l, q, value, where)
+    role = contract.CONTRACT_ROLES[status]
+    found = contract.diagnose(comb, p, status)
+    if found is not None:
+        return found
+    return (f"{role} sub-model {comb.submodel(role).name!r}: its laws break the role contract "
+            f"(kernel status {status}, value {value:.6g}) at the parameter values of this ICE "
+            "(docs/plugins.md, 'The three role contracts')")
 
 
 def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> float:
@@ -263,5 +316,5 @@ def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> 
         info = np.zeros(st.INFO_SIZE)
         info[st.INFO_VALUE] = res[1]
         info[st.INFO_Q] = math.nan
-        raise status_error(comb, kernel, status, info, float(l_mtc), MAX_STEPS)
+        raise status_error(comb, kernel, status, info, float(l_mtc), MAX_STEPS, p)
     return float(y[0])

@@ -39,6 +39,7 @@ from typing import Callable, Optional
 from ..model import elements
 from ..model.roles import ROLES
 from . import equilibrium, integrator, interface, jit, status
+from .contract import require_valid
 from .laws import fingerprint, jittable, laws_of
 
 #: Template modules, in the order their source is copied into a kernel.
@@ -206,6 +207,7 @@ def _source_and_laws(comb):
             "hill_constants": elements.hill_constants}
     declared = {}
     for role in ROLES:
+        require_valid(comb.submodel(role))  # what registration checks, for hand-built ones
         declared[role] = laws_of(comb.submodel(role))
     for kname, (role, law, stub) in _BINDINGS.items():
         f = declared[role][law]

@@ -10,12 +10,43 @@ g(v) = F_SEE + F_SDE(v) − F_CE(v) − F_PEE is strictly decreasing in v, so it
 lies on the eccentric side iff g(0) > 0. With a hyperbolic branch and linear (``damping``) SDE
 the root has a closed form (Haeufle et al. 2014); otherwise a bracketed secant iteration finds
 it. Without damping the root may not exist (the eccentric asymptote): that is reported, never
-clamped.
+clamped; nor is a jump of g across zero (a law discontinuous in v) taken for a root.
+
+The role contracts those properties rest on (docs/plugins.md, "What musclebench checks") are
+checked by ``plugin_contract`` at the start of every ICE for its parameter values, at a grid of
+states; :mod:`musclebench.kernel.contract` runs the same functions uncompiled when a plugin
+registers and to word the message of a violation.
 """
 import math
 
 # Velocities beyond this many optimal lengths per second count as "no finite root".
 V_LIMIT = 1.0e6
+
+# -- the plugin contract (docs/plugins.md, "What musclebench checks") --------------------------
+#: activities and CE lengths (× ℓ_opt) of the states the role contracts are checked at
+CONTRACT_Q = (0.001, 0.01, 0.1, 0.5, 1.0)
+CONTRACT_L = (0.7, 0.85, 1.0, 1.1, 1.2)
+#: lengthening speeds of the eccentric check, × ℓ_opt B_rel; the first stands for v → 0⁺
+CONTRACT_V = (1e-12, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: SEE lengths of the SEE check, × its slack length
+CONTRACT_SEE = (0.5, 1.0, 1.001, 1.01, 1.03, 1.1, 1.2, 1.5, 2.0)
+#: SEE elongation rates of the SDE check, × ℓ_opt B_rel0
+CONTRACT_DV = (-1.0, -0.1, -0.01, 0.0, 0.01, 0.1, 1.0)
+#: continuity at v = 0: |F(0⁺)/F_max − q F_isom| <= RTOL q F_isom + ATOL (q F_isom + A_rel)
+CONTINUITY_RTOL = 1e-6
+CONTINUITY_ATOL = 1e-9
+#: a force lower than an earlier one by more than this share of it is a decrease (round-off
+#: at an asymptote is not)
+MONOTONE_RTOL = 1e-9
+#: SEE force [× F_max] that counts as zero at and below the slack length
+SLACK_FORCE = 1e-9
+#: d(state)/dt at rest allowed, × the largest |d(state)/dt| with σ = 1 at the same state
+REST_RTOL = 1e-9
+#: grid states with q F_isom below this are skipped (a branch scaled by q F_isom degenerates)
+CONTRACT_MIN_QF = 1e-4
+#: a root solve that settles with a residual above this share of F_SEE + F_PEE + F_max found a
+#: jump of g across zero, not a root
+BALANCE_RTOL = 1e-6
 
 
 def hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R):
@@ -48,18 +79,23 @@ def hyperbola_root(A, B, sign, qf, fsee, fpee, fmax, lopt, dmax, R):
 
 def ce_force_at(v, q, fi, A, B, ce, pe):
     """F_CE [N] at velocity v: the core concentric hyperbola for v <= 0, the eccentric branch
-    (its law, or its declared hyperbola) for v > 0. Returns (force, status)."""
+    (its law, or its declared hyperbola) for v > 0. Returns (force, status); with BAD_ECCENTRIC
+    the value the law returned (F_CE/F_max, or the invalid hyperbola constant) instead."""
     qf = q * fi
     if v <= 0.0:
         return ce.F_max * ((qf + A) / (1.0 - v / (ce.l_opt * B)) - A), OK
     if HAS_HYPERBOLA:
         Ae, Be = ecc_hyperbola(q, fi, A, B, ce, pe)
-        f = ce.F_max * ((qf + Ae) / (1.0 - v / (ce.l_opt * Be)) - Ae)
+        if not (Ae > -math.inf and Ae < math.inf):
+            return Ae, BAD_ECCENTRIC
+        if not (Be > -math.inf and Be < math.inf):
+            return Be, BAD_ECCENTRIC
+        f = (qf + Ae) / (1.0 - v / (ce.l_opt * Be)) - Ae
     else:
-        f = ce.F_max * ecc_force(v, q, fi, A, B, ce, pe)
+        f = ecc_force(v, q, fi, A, B, ce, pe)
     if not (f >= 0.0 and f < math.inf):
-        return f, BAD_ECCENTRIC
-    return f, OK
+        return f, BAD_ECCENTRIC  # what the law returned (F_CE/F_max), not F_max times it
+    return ce.F_max * f, OK
 
 
 def sde_at(dv, fcp, dmax, R, ce, ps):
@@ -142,11 +178,21 @@ def root_on_side(d, h0, guess, scale, q, fi, A, B, fsee, fpee, dmax, R, ce, pe, 
         elif not (lo < un < hi) or it % 8 == 7:
             un = 0.5 * (lo + hi)
         if abs(un - u) <= 1e-14 * u or (hi < math.inf and hi - lo <= 1e-15 * hi):
-            return d * u, fce, fsde, OK, 0.0
+            return _settled(d, u, hu, fce, fsde, fsee, fpee, ce)
         u_prev = u
         h_prev = hu
         u = un
-    return d * u, fce, fsde, OK, 0.0
+    return _settled(d, u, hu, fce, fsde, fsee, fpee, ce)
+
+
+def _settled(d, u, hu, fce, fsde, fsee, fpee, ce):
+    """Where the iteration settled without meeting the tolerance: the root, or NOT_BALANCED
+    (offending value the residual [N]) if the residual there is more than round-off, i.e. g
+    jumps across zero instead of passing through it: a law is discontinuous in v (an eccentric
+    branch that does not start at q F_isom, say) and no velocity balances the forces."""
+    if abs(hu) <= BALANCE_RTOL * (fsee + fpee + ce.F_max):
+        return d * u, fce, fsde, OK, 0.0
+    return d * u, fce, fsde, NOT_BALANCED, hu
 
 
 def ce_velocity(l, q, lmtc, ce, pe, ps, guess):
@@ -187,8 +233,10 @@ def ce_velocity(l, q, lmtc, ce, pe, ps, guess):
         return v, fce, fpee, fsee, fsde, st, bad
     if HAS_HYPERBOLA and HAS_DAMPING:
         Ae, Be = ecc_hyperbola(q, fi, A, B, ce, pe)
-        if not (Ae > -math.inf and Ae < math.inf and Be > -math.inf and Be < math.inf):
+        if not (Ae > -math.inf and Ae < math.inf):
             return 0.0, Ae, fpee, fsee, 0.0, BAD_ECCENTRIC, Ae
+        if not (Be > -math.inf and Be < math.inf):
+            return 0.0, Be, fpee, fsee, 0.0, BAD_ECCENTRIC, Be
         v, ok = hyperbola_root(Ae, Be, 1.0, qf, fsee, fpee, fmax, lopt, dmax, R)
         if not ok:
             return v, 0.0, fpee, fsee, 0.0, ILL_POSED, 0.0
@@ -224,3 +272,115 @@ def initial_length(lmtc, x0, ce, pa, ps):
         else:
             return -1.0  # NaN from a law
     return 0.5 * (lo + hi)
+
+
+def ecc_normalised(v, q, fi, A, B, ce, pe):
+    """F_CE/F_max of the eccentric branch at v > 0: its force law, or its hyperbola."""
+    if HAS_HYPERBOLA:
+        Ae, Be = ecc_hyperbola(q, fi, A, B, ce, pe)
+        return (q * fi + Ae) / (1.0 - v / (ce.l_opt * Be)) - Ae
+    return ecc_force(v, q, fi, A, B, ce, pe)
+
+
+def eccentric_contract(ce, pe):
+    """The eccentric branch at the grid CONTRACT_Q × CONTRACT_L × CONTRACT_V. Returns
+    (status, value, q, ℓ_CE, v): OK, or at the first violation ECC_DISCONTINUOUS (F/F_max at
+    v → 0⁺ is not q F_isom) or ECC_DECREASING (F/F_max lower than at a slower speed; for a
+    hyperbola also B_rel_e >= 0, with v = 0), value the law's F/F_max (or B_rel_e). Values that
+    are invalid anyway (NaN, infinite, negative) are skipped: an ICE reaching them reports them.
+    """
+    for q in CONTRACT_Q:
+        for rel in CONTRACT_L:
+            l = rel * ce.l_opt
+            fi = f_isom(l, ce)
+            qf = q * fi
+            if not qf >= CONTRACT_MIN_QF:
+                continue
+            A, B = hill_constants(l, q, ce)
+            if HAS_HYPERBOLA:
+                Ae, Be = ecc_hyperbola(q, fi, A, B, ce, pe)
+                if not (Ae > -math.inf and Ae < math.inf and Be > -math.inf and Be < math.inf):
+                    continue
+                if Be >= 0.0:
+                    return ECC_DECREASING, Be, q, l, 0.0
+            prev = -1.0
+            for k in range(len(CONTRACT_V)):
+                v = CONTRACT_V[k] * ce.l_opt * B
+                f = ecc_normalised(v, q, fi, A, B, ce, pe)
+                if not (f >= 0.0 and f < math.inf):
+                    continue
+                if k == 0 and not abs(f - qf) <= CONTINUITY_RTOL * qf + CONTINUITY_ATOL * (qf + A):
+                    return ECC_DISCONTINUOUS, f, q, l, v
+                if f < prev - MONOTONE_RTOL * prev:
+                    return ECC_DECREASING, f, q, l, v
+                prev = f
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+def series_contract(ce, ps):
+    """The series element at the grid CONTRACT_SEE (× its slack length) and CONTRACT_DV.
+    Returns (status, value, a, b, 0.0): OK, or SEE_DECREASING (value the SEE force [N] at
+    ℓ_SEE = a, b the slack length: not zero at or below it, or lower than at a shorter length),
+    or SDE_DECREASING (value the SDE force [N] at dv = a with F_CE + F_PEE = b, lower than at a
+    smaller dv; linear damping: value R_SE outside [0, 1]). Invalid values are skipped."""
+    slack = see_slack_length(ps)
+    if slack > 0.0 and slack < math.inf:
+        prev = 0.0
+        for r in CONTRACT_SEE:
+            l_see = r * slack
+            f = see_force(l_see, ps)
+            if not (f >= 0.0 and f < math.inf):
+                continue
+            if r <= 1.0:
+                if f > SLACK_FORCE * ce.F_max:
+                    return SEE_DECREASING, f, l_see, slack, 0.0
+            elif f < prev - MONOTONE_RTOL * prev:
+                return SEE_DECREASING, f, l_see, slack, 0.0
+            prev = f
+    if HAS_DAMPING:
+        dmax, R = ser_damping(ce, ps)
+        if R > -math.inf and R < math.inf and not (R >= 0.0 and R <= 1.0):
+            return SDE_DECREASING, R, 0.0, 0.0, 0.0
+        return OK, 0.0, 0.0, 0.0, 0.0
+    scale = ce.l_opt * ce.B_rel0
+    for fcp in (0.0, ce.F_max):
+        prev = -math.inf
+        for r in CONTRACT_DV:
+            dv = r * scale
+            f = ser_sde_force(dv, fcp, ce, ps)
+            if not (f > -math.inf and f < math.inf):
+                continue
+            if f < prev - MONOTONE_RTOL * abs(prev):
+                return SDE_DECREASING, f, dv, fcp, 0.0
+            prev = f
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+def activation_contract(ce, pa):
+    """The activation at rest: d(state)/dt at the initial state with σ = 0 is zero (within
+    REST_RTOL of the rates with σ = 1). Returns (status, value, index, rate, 0.0): OK, or
+    NOT_AT_REST with the derivative of state ``index`` and the largest rate with σ = 1."""
+    x0 = act_initial_state(pa)
+    d0 = act_derivative(x0, 0.0, ce.l_opt, ce, pa)
+    d1 = act_derivative(x0, 1.0, ce.l_opt, ce, pa)
+    scale = 0.0
+    for i in range(len(d1)):
+        if abs(d1[i]) > scale:
+            scale = abs(d1[i])
+    for i in range(len(d0)):
+        if d0[i] > -math.inf and d0[i] < math.inf and abs(d0[i]) > REST_RTOL * scale:
+            return NOT_AT_REST, d0[i], float(i), scale, 0.0
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+def plugin_contract(ce, pa, pe, ps):
+    """The three role contracts at the parameter values of an ICE (its start): (status, value)
+    of the first violation, or (OK, 0.0)."""
+    st, bad, a, b, c = activation_contract(ce, pa)
+    if st != OK:
+        return st, bad
+    st, bad, a, b, c = eccentric_contract(ce, pe)
+    if st != OK:
+        return st, bad
+    st, bad, a, b, c = series_contract(ce, ps)
+    return st, bad

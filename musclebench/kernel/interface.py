@@ -75,7 +75,7 @@ def _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
 
 def _initial(lmtc, p_ptr, y_ptr, res_ptr):
     """The state at rest into y: the activation's initial state and ℓ_CE of the static
-    equilibrium."""
+    equilibrium, once the role contracts hold at these parameter values."""
     y = carray(y_ptr, N_STATE + 1)
     res = carray(res_ptr, 2)
     ce, pa, pe, ps = unpack(carray(p_ptr, N_PARAMETERS))
@@ -85,6 +85,11 @@ def _initial(lmtc, p_ptr, y_ptr, res_ptr):
         if not (y[i] > -math.inf and y[i] < math.inf):
             res[1] = y[i]
             return BAD_INITIAL
+    # the role contracts at these parameter values (docs/plugins.md, "What musclebench checks")
+    st, bad = plugin_contract(ce, pa, pe, ps)
+    if st != OK:
+        res[1] = bad
+        return st
     # the laws the static equilibrium rests on, checked where the SEE is stretched most
     lo = 1e-9 * ce.l_opt
     fsee = see_force(lmtc - lo, ps)

@@ -18,6 +18,13 @@ BAD_DAMPING = 10       # series.damping returned NaN, inf or a negative d_max
 BAD_INITIAL = 11       # activation.initial_state returned NaN or inf
 BAD_CORE = 12          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
 LAW_RAISED = 13        # a law raised an exception inside compiled code
+# the role contracts (docs/plugins.md), at the start of an ICE (a grid of states) or where it is
+ECC_DISCONTINUOUS = 14  # eccentric branch at v -> 0+ is not q F_isom (not continuous at v = 0)
+ECC_DECREASING = 15     # eccentric branch decreases with v (or its hyperbola has B_rel_e >= 0)
+SEE_DECREASING = 16     # SEE force not zero up to the slack length, or decreasing
+SDE_DECREASING = 17     # SDE force decreasing in the elongation rate (or R_SE outside [0, 1])
+NOT_AT_REST = 18        # activation derivative at the initial state with sigma = 0 not zero
+NOT_BALANCED = 19       # the force residual jumps across zero: no root (a law discontinuous in v)
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

@@ -10,15 +10,15 @@ from __future__ import annotations
 import importlib.metadata as md
 import itertools
 from dataclasses import dataclass, field
-from typing import Iterable, Optional
+from typing import Iterable, Mapping, Optional
 
 import pluggy
 
 from . import hookspecs
-from .errors import PluginError
+from .errors import ParameterError, PluginError
 from .model.combination import Combination
 from .model.roles import ROLES, ActivationModel, EccentricBranch, SeriesElement, SubModel
-from .parameters import ParameterSet, specs
+from .parameters import ParameterSet, model_problems, specs, validate
 
 ENTRY_POINT_GROUP = "musclebench.plugins"
 #: The distribution whose entry points are the built-ins.
@@ -28,10 +28,17 @@ _ROLE_CLASS = {"activation": ActivationModel, "eccentric": EccentricBranch, "ser
 
 @dataclass(frozen=True)
 class PluginProblem:
-    """Why a plugin (or one thing it registered) was skipped."""
+    """Why a plugin (or one thing it registered) was skipped.
+
+    ``role`` and ``name`` name the sub-model (``role`` ``"preset"``: the preset) the problem
+    concerns, ``None`` for a problem of the whole plugin (it failed to import or register, a
+    hook raised); :meth:`Registry.get` names the reason when asked for a refused sub-model.
+    """
 
     plugin: str
     message: str
+    role: Optional[str] = None
+    name: Optional[str] = None
 
     def __str__(self) -> str:
         return f"plugin {self.plugin!r}: {self.message}"
@@ -57,33 +64,62 @@ class Registry:
     presets: dict[str, object] = field(default_factory=dict)
     #: who registered each preset
     preset_providers: dict[str, Provider] = field(default_factory=dict)
+    #: preset → group (``role:name``) → the plugin whose sub-model added it (``preset_values``)
+    preset_extensions: dict[str, dict[str, Provider]] = field(default_factory=dict)
     problems: list[PluginProblem] = field(default_factory=list)
 
     def get(self, role: str, name: str) -> SubModel:
-        """The sub-model ``name`` of ``role``; :class:`PluginError` naming the choices if unknown."""
+        """The sub-model ``name`` of ``role``.
+
+        Raises
+        ------
+        PluginError
+            If there is none: naming why it was refused when its plugin loaded, else the
+            choices (and the plugins that failed to load, one of which may provide it).
+        """
         if role not in self.submodels:
             raise PluginError(f"unknown role {role!r} (roles: {', '.join(ROLES)})")
         try:
             return self.submodels[role][name]
         except KeyError:
             known = ", ".join(sorted(self.submodels[role])) or "none"
-            raise PluginError(f"no {role} sub-model named {name!r} (available: {known})") from None
+            raise PluginError(self._missing(role, name, f"no {role} sub-model named {name!r}",
+                                            known)) from None
 
     def names(self, role: str) -> list[str]:
         return list(self.submodels[role])
 
     def preset(self, name: str):
+        """The preset ``name``; :class:`PluginError` as :meth:`get` if there is none."""
         try:
             return self.presets[name]
         except KeyError:
             known = ", ".join(sorted(self.presets)) or "none"
-            raise PluginError(f"no parameter preset named {name!r} (available: {known})") from None
+            raise PluginError(self._missing("preset", name,
+                                            f"no parameter preset named {name!r}",
+                                            known)) from None
+
+    def _missing(self, role: str, name: str, head: str, known: str) -> str:
+        refused = [p for p in self.problems if p.role == role and p.name == name]
+        if refused:
+            reasons = "; ".join(str(p) for p in refused)
+            return f"{head}: it was refused when its plugin loaded ({reasons}) (available: {known})"
+        unloaded = [p for p in self.problems if p.role is None]
+        msg = f"{head} (available: {known})"
+        if unloaded:
+            msg += ("; these plugins did not load, one may provide it: "
+                    + "; ".join(str(p) for p in unloaded))
+        return msg
 
     # -- registration -------------------------------------------------------------------------
     def _add_submodel(self, obj: object, provider: Provider) -> None:
         problem = _check_submodel(obj)
         if problem:
-            self.problems.append(PluginProblem(provider.plugin, problem))
+            role, name = getattr(obj, "role", None), getattr(obj, "name", None)
+            known = role in ROLES and isinstance(name, str)
+            self.problems.append(PluginProblem(provider.plugin, problem,
+                                               role if known else None,
+                                               name if known else None))
             return
         key = (obj.role, obj.name)  # type: ignore[attr-defined]
         if key in self.providers:
@@ -102,17 +138,58 @@ class Registry:
         from .presets import Preset
 
         if not isinstance(obj, Preset):
-            self.problems.append(
-                PluginProblem(provider.plugin, f"register_presets got {obj!r}, not a Preset")
-            )
+            name = getattr(obj, "name", None)
+            self.problems.append(PluginProblem(
+                provider.plugin, f"register_presets got {obj!r}, not a Preset", "preset",
+                name if isinstance(name, str) else None))
         elif obj.name in self.presets:
             first = self.preset_providers[obj.name]
             self.problems.append(PluginProblem(
                 provider.plugin, f"preset {obj.name!r} is already registered by plugin "
-                                 f"{first.plugin!r} ({first.package} {first.version}); skipped"))
+                                 f"{first.plugin!r} ({first.package} {first.version}); skipped",
+                "preset", obj.name))
         else:
             self.presets[obj.name] = obj
             self.preset_providers[obj.name] = provider
+
+    def _extend_presets(self) -> None:
+        """Add every registered sub-model's ``preset_values`` to the presets it names, as the
+        group ``role:name``; refuse (and report, naming both plugins) an extension that would
+        change a value the preset's owner set for that sub-model, or names no preset."""
+        from .presets import Preset
+
+        for role in ROLES:
+            for name, sm in self.submodels[role].items():
+                provider = self.providers[(role, name)]
+                fields = set(sm.Parameters.model_fields)
+                group = f"{role}:{name}"
+                for preset_name, values in sm.preset_values.items():
+                    preset = self.presets.get(preset_name)
+                    if preset is None:
+                        known = ", ".join(sorted(self.presets)) or "none"
+                        self.problems.append(PluginProblem(
+                            provider.plugin, f"{role} {name!r}: preset_values names the preset "
+                            f"{preset_name!r}, which no plugin registered (available: {known}); "
+                            "ignored", role, name))
+                        continue
+                    owner = self.preset_providers[preset_name]
+                    has = preset.for_submodel(role, name, fields)
+                    clash = {k: (has[k], float(v)) for k, v in values.items()
+                             if k in has and has[k] != float(v)}
+                    if clash:
+                        what = ", ".join(f"{role}.{k} = {new:g} (the preset has {old:g})"
+                                         for k, (old, new) in clash.items())
+                        self.problems.append(PluginProblem(
+                            provider.plugin, f"{role} {name!r} of plugin {provider.plugin!r} "
+                            f"cannot change preset {preset_name!r} of plugin {owner.plugin!r} "
+                            f"({owner.package} {owner.version}): {what}; none of its "
+                            f"preset_values for {preset_name!r} is used", role, name))
+                        continue
+                    merged = dict(preset.values)
+                    merged[group] = {**merged.get(group, {}),
+                                     **{k: float(v) for k, v in values.items()}}
+                    self.presets[preset_name] = Preset(preset.name, preset.description, merged)
+                    self.preset_extensions.setdefault(preset_name, {})[group] = provider
 
 
 def _check_submodel(obj: object) -> Optional[str]:
@@ -127,6 +204,13 @@ def _check_submodel(obj: object) -> Optional[str]:
     model = getattr(obj, "Parameters", None)
     if not (isinstance(model, type) and issubclass(model, ParameterSet)):
         return f"{role} {name!r}: Parameters must subclass musclebench.ParameterSet"
+    try:
+        problems = model_problems(model)
+    except Exception as exc:  # noqa: BLE001 - any failure here is the plugin's
+        problems = [f"{type(exc).__name__}: {exc}"]
+    if problems:
+        where = f"{model.__module__}.{model.__qualname__}"
+        return f"{role} {name!r}: invalid parameter model {where}: " + "; ".join(problems)
     try:
         fields = {s.name for s in specs(model)}
         model()
@@ -144,12 +228,31 @@ def _check_submodel(obj: object) -> Optional[str]:
         if not (isinstance(states, (tuple, list)) and states
                 and all(isinstance(s, str) and s for s in states)):
             return f"activation {name!r}: state_names must be a non-empty tuple of names"
-    from .kernel.laws import laws_of
+    problem = _check_preset_values(obj, role, name, model)
+    if problem:
+        return problem
+    from .kernel.contract import check_submodel
 
     try:
-        laws_of(obj)
-    except PluginError as exc:
-        return str(exc)
+        problems = check_submodel(obj)
+    except Exception as exc:  # noqa: BLE001 - a law that cannot even be inspected
+        problems = [f"its laws cannot be checked: {type(exc).__name__}: {exc}"]
+    if problems:
+        return f"{role} {name!r}: " + "; ".join(problems)
+    return None
+
+
+def _check_preset_values(obj: object, role: str, name: str, model: type) -> Optional[str]:
+    values = getattr(obj, "preset_values", None)
+    if not isinstance(values, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, Mapping) for k, v in values.items()):
+        return (f"{role} {name!r}: preset_values must map preset names to "
+                "{parameter: value} mappings")
+    for preset_name, group in values.items():
+        try:
+            validate(model, group, role)
+        except ParameterError as exc:
+            return f"{role} {name!r}: preset_values for {preset_name!r}: {exc}"
     return None
 
 
@@ -241,6 +344,7 @@ def build_registry(
             for obj in collected:
                 adder(obj, provider)
     reg.submodels = {r: dict(sorted(d.items())) for r, d in reg.submodels.items()}
+    reg._extend_presets()
     return reg
 
 

@@ -43,7 +43,8 @@ def listing(reg: "Registry") -> dict[str, Any]:
     -------
     dict
         ``core`` (the CE/PEE parameters shared by all combinations), ``submodels``, ``presets``
-        and ``problems``.
+        (with the groups other plugins' sub-models added, ``extended_by``) and ``problems``
+        (with the ``role`` and ``name`` of the sub-model or preset refused, if any).
     """
     from ..model.elements import CE_FITTED_BY_DEFAULT, CEParameters
     from ..model.roles import ROLES
@@ -70,7 +71,9 @@ def listing(reg: "Registry") -> dict[str, Any]:
             })
     presets = [
         {"name": p.name, "description": getattr(p, "description", ""),
-         "groups": sorted(getattr(p, "values", {}))}
+         "groups": sorted(getattr(p, "values", {})),
+         "extended_by": {group: prov.plugin for group, prov in
+                         reg.preset_extensions.get(p.name, {}).items()}}
         for p in reg.presets.values()
     ]
     return {
@@ -82,7 +85,8 @@ def listing(reg: "Registry") -> dict[str, Any]:
         },
         "submodels": submodels,
         "presets": presets,
-        "problems": [{"plugin": p.plugin, "message": p.message} for p in reg.problems],
+        "problems": [{"plugin": p.plugin, "message": p.message, "role": p.role, "name": p.name}
+                     for p in reg.problems],
     }
 
 

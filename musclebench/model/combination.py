@@ -144,7 +144,17 @@ class ModelParameters:
         return a
 
     def flat(self) -> dict[str, float]:
-        """``{qualified name: value}`` for every parameter."""
+        """Every parameter value by qualified name.
+
+        Returns
+        -------
+        dict
+            ``{"group.name": value}`` for every parameter of the combination, e.g.
+            ``{"ce.F_max": 30.0, ..., "activation.m": 11.3, ..., "series.R_SE": 0.01}``: the
+            groups in the order ``ce``, ``activation``, ``eccentric``, ``series``, each in its
+            field order (the order of :attr:`vector`). The names are those ``values`` of
+            :meth:`Combination.parameters`, :meth:`replace` and ``--set`` take.
+        """
         return {f"{g}.{k}": float(v) for g in GROUPS for k, v in self.group(g).model_dump().items()}
 
     def replace(self, values: Mapping[str, float]) -> "ModelParameters":

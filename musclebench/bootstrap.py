@@ -1,8 +1,9 @@
 """A bootstrap of the verdict: how often each sub-model wins on data like these.
 
-The best-fitting combination of a ranking (lowest SSE) is taken as the data-generating process:
-its model curves plus its residuals, resampled per trial in circular blocks so that their
-autocorrelation is kept, make each replicate dataset. The leading combinations are refitted to
+The best combination of a ranking by its criterion (:attr:`musclebench.comparison.Ranking.best`:
+lowest AIC_eff) is taken as the data-generating process: its model curves plus its residuals,
+resampled per trial in circular blocks so that their autocorrelation is kept, make each
+replicate dataset. The leading combinations are refitted to
 every replicate with the comparison's settings (each replicate has its own seed; ``BOOT_STARTS``
 starts, the first from the combination's optimum on the original data), the winner of
 each replicate is the combination with the lowest residual-corrected AIC (as in the ranking),
@@ -111,12 +112,10 @@ def replicate_datasets(dataset, curves: Sequence[np.ndarray], n: int, seed: int,
 
 
 def leading(ranking: Ranking, top: int = 3) -> list[str]:
-    """The combinations a bootstrap refits: the ``top`` best by corrected AIC, plus the best
-    combination of every sub-model of every role that is not among them (so that each
-    alternative can win a replicate)."""
-    ok = sorted((r for r in ranking.rows if r["status"] == "ok"),
-                key=lambda r: (r["aic_eff"] if r["aic_eff"] is not None else math.inf,
-                               r["combination"]))
+    """The combinations a bootstrap refits: the ``top`` best in the ranking's order (corrected
+    AIC), plus the best combination of every sub-model of every role that is not among them
+    (so that each alternative can win a replicate)."""
+    ok = [r for r in ranking.rows if r["status"] == "ok"]
     chosen = [r["combination"] for r in ok[:top]]
     for role in ROLES:
         seen = {c.split("/")[ROLES.index(role)] for c in chosen}
@@ -128,13 +127,11 @@ def leading(ranking: Ranking, top: int = 3) -> list[str]:
 
 
 def winner(results: Sequence[FitResult]) -> Optional[str]:
-    """The combination with the lowest corrected AIC among ``results`` (the naive one if it has
-    none), as the ranking orders them; ``None`` if no fit succeeded."""
+    """The first of ``results`` in the order of a ranking (lowest corrected AIC, the naive one
+    where no N_eff is known: :func:`~musclebench.comparison.rank_rows`); ``None`` if no fit
+    succeeded."""
     rows = [r for r in rank_rows(list(results)) if r["status"] == "ok"]
-    if not rows:
-        return None
-    return min(rows, key=lambda r: (r["aic_eff"] if r["aic_eff"] is not None else r["aic"],
-                                    r["combination"]))["combination"]
+    return rows[0]["combination"] if rows else None
 
 
 #: Starts of each bootstrap refit: start 0 from the combination's optimum on the original data
@@ -204,10 +201,9 @@ def bootstrap(dataset, ranking: Ranking, combos: Sequence[Combination], n: int =
     """
     if n < 1:
         raise FitError(f"--bootstrap must be at least 1, got {n}")
-    ok = [r for r in ranking.results.values() if r.ok]
-    if not ok:
+    gen = ranking.best
+    if gen is None:
         raise FitError("bootstrap: no combination was fitted")
-    gen = min(ok, key=lambda r: (r.sse, r.combination))
     by_name = {c.name: c for c in combos}
     curves = fitted_curves(dataset, by_name[gen.combination], ranking.settings, gen)
     names = [c for c in leading(ranking, top) if c in by_name]

@@ -2,10 +2,12 @@
 
 >>> import musclebench as mb
 >>> ranking = mb.compare(mb.load_dataset("datasets/piglet"), starts=4)   # doctest: +SKIP
->>> ranking.best.combination, ranking.rows[0]["aic"]                      # doctest: +SKIP
+>>> ranking.best.combination, ranking.rows[0]["aic_eff"]                  # doctest: +SKIP
 
 Each combination is fitted by :func:`musclebench.fit.optimise.fit_problem` on the same residual
-vector (see :mod:`musclebench.fit.problem`), then ranked by AIC (:mod:`musclebench.fit.criteria`).
+vector (see :mod:`musclebench.fit.problem`), then ranked by AIC_eff, the AIC corrected for
+autocorrelated residuals (the naive AIC where no effective sample size is known;
+:mod:`musclebench.fit.criteria`), with the naive criteria beside it.
 A combination that cannot be fitted (ill-posed model, solver failure, a plugin that raises) stays
 in the table as ``failed`` with its reason.
 """
@@ -25,21 +27,24 @@ from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .progress import resolve as resolve_progress
 from .fit import criteria
-from .fit.defaults import DEFAULT_MAX_NFEV, DEFAULT_STARTS, DEFAULT_WINDOW, MAX_STARTS_FACTOR
+from .fit.defaults import (AGREE, DEFAULT_MAX_NFEV, DEFAULT_STARTS, DEFAULT_WINDOW,
+                           MAX_STARTS_FACTOR)
 from .fit.optimise import FitResult, extend_fit, fit_problem
-from .fit.problem import FitProblem
+from .fit.problem import FitProblem, switching_notes
 from .model.combination import Combination
 from .registry import combinations
 from .files import atomic_write, digest, dumps, safe_filename, write_json
 from .provenance import provenance
-from .verdict import Verdict, verdict
+from .verdict import Verdict, relied_on, verdict
 from ._compare_checks import check_foreign, code_identity, origin, switch_names, well_formed
 
 OBJECTIVE = (
     "least squares on r_ij = sqrt(w_i) (F_model,i(t_ij) - F_ij) [N]; weighting 'trial': "
     "w_i = N / (n_trials N_i), so every trial weighs the same; 'point': w_i = 1. "
     "AIC = N ln(SSE/N) + 2k, AICc = AIC + 2k(k+1)/(N-k-1), BIC = N ln(SSE/N) + k ln N, "
-    "k = fitted parameters including switching times, N = number of data points."
+    "k = fitted parameters including switching times, N = number of data points. "
+    "Ranked by AIC_eff = N_eff ln(SSE/N) + 2k (N_eff: effective sample size of the residuals "
+    "of the lowest-SSE fit), the naive AIC where N_eff is not available."
 )
 
 
@@ -121,9 +126,10 @@ def fit_combination(dataset, combination: Combination, settings: CompareSettings
 
 
 #: Adaptive multi-start: a fit that could change the leading group (corrected ΔAIC ≤
-#: ``LEADING_DELTA`` of the best) gets further starts until ``AGREE`` converged starts reach its
-#: best SSE (within ``SAME_OPTIMUM_RTOL``) or it has run ``max_starts`` starts.
-AGREE = 3
+#: ``LEADING_DELTA`` of the best), and every fit the verdict relies on (the best of a sub-model
+#: of some role, :func:`musclebench.verdict.relied_on`) whatever its ΔAIC, gets further starts
+#: until ``AGREE`` converged starts reach its best SSE (within ``SAME_OPTIMUM_RTOL``) or it has
+#: run ``max_starts`` starts.
 LEADING_DELTA = 10.0
 
 
@@ -132,13 +138,16 @@ def lead_delta(row: Mapping[str, Any]) -> Optional[float]:
     return row["delta_aic_eff"] if row["delta_aic_eff"] is not None else row["delta_aic"]
 
 
-def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareSettings) -> bool:
-    """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``)."""
+def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareSettings,
+                      relied: bool = False) -> bool:
+    """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``);
+    ``relied``: the verdict rests on it (:func:`musclebench.verdict.relied_on`), so it gets
+    them whatever its distance from the lead."""
     if not res.ok or res.n_starts >= settings.max_starts or res.k == 0:
         return False
     if res.n_best_converged >= AGREE:
         return False
-    if settings.extend == "all":
+    if settings.extend == "all" or relied:
         return True
     delta = lead_delta(row)
     return delta is not None and delta <= LEADING_DELTA
@@ -158,26 +167,39 @@ def extend_combination(dataset, combination: Combination, settings: CompareSetti
         return previous
 
 
+#: The rules of a fit that its saved file was made by, beyond the settings: the switching-time
+#: windows (truncated at the midpoint of the stimulation), the test of a bound (Gauss–Newton
+#: step, ``BOUND_NEAR``) and the standard errors (naive and scaled by N_eff). Part of every
+#: fingerprint, so that a fit saved under other rules is refitted, not reused.
+FIT_RULES = "windows:midpoint/1;bounds:gauss-newton/1;stderr:n_eff/1"
+
+
 def fit_fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:
-    """What a saved fit must match to be reused: version, data, combination, settings, the code
-    of the combination's sub-models (distribution, version and source of each) and its kernel
-    digest (the laws' sources, their helpers and constants), so an edited law refits."""
+    """What a saved fit must match to be reused: version, data, combination, settings, the
+    rules of the fit (``FIT_RULES``), the code of the combination's sub-models (distribution,
+    version and source of each) and its kernel digest (the laws' sources, their helpers and
+    constants), so an edited law refits."""
     from .kernel.compose import kernel_digest
 
-    return digest([__version__, dataset_hash, comb.name, settings.to_dict(),
+    return digest([__version__, dataset_hash, comb.name, settings.to_dict(), FIT_RULES,
                    code_identity(comb), kernel_digest(comb)])
 
 
 @dataclass
 class Ranking:
-    """Fits of several combinations to one dataset, ranked by AIC.
+    """Fits of several combinations to one dataset, ranked by AIC_eff (the naive AIC where no
+    effective sample size is known; :attr:`criterion` says which).
 
     Attributes
     ----------
     rows
         One plain dict per combination, best first (see :data:`ROW_COLUMNS`).
     results
-        :class:`~musclebench.fit.optimise.FitResult` by combination name.
+        :class:`~musclebench.fit.optimise.FitResult` by combination name; their standard
+        errors are scaled to the N_eff of the ranking's criteria (``stderr_n_eff``).
+    notes
+        What the comparison had to change of the settings asked for (e.g. switching windows
+        truncated at the midpoint of a short stimulation), one sentence each.
     """
 
     dataset_name: str
@@ -191,14 +213,26 @@ class Ranking:
     bootstrap: Any = None
     #: parameter-subset selection (:class:`musclebench.subsets.SubsetsResult`), if run
     subsets: Any = None
+    notes: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.rows:
             self.rows = rank_rows(list(self.results.values()))
+        # standard errors on the N_eff of the criteria (docs/fitting.md, "Standard errors")
+        n_eff = reference_n_eff([r for r in self.results.values() if r.ok])
+        self.results = {n: r.with_stderr_n_eff(n_eff) if r.ok else r
+                        for n, r in self.results.items()}
+
+    @property
+    def criterion(self) -> str:
+        """``"aic_eff"`` (the rows are ranked by the corrected AIC) or ``"aic"`` (no effective
+        sample size is known: ranked by the naive AIC)."""
+        return ranking_criterion(self.rows)
 
     @property
     def best(self) -> Optional[FitResult]:
-        """The best (lowest AIC) successful fit, or ``None`` if all failed."""
+        """The best successful fit by the ranking's criterion (lowest AIC_eff; the naive AIC
+        where N_eff is not known), or ``None`` if all failed."""
         for row in self.rows:
             if row["status"] == "ok":
                 return self.results[row["combination"]]
@@ -218,6 +252,9 @@ class Ranking:
             "dataset": {"name": self.dataset_name, "sha256": self.dataset_hash},
             "objective": OBJECTIVE,
             "provenance": provenance(self.settings.to_dict()),
+            "ranked_by": CRITERION_TEXT[self.criterion],
+            "stderr": STDERR_TEXT,
+            "notes": list(self.notes),
             "verdict": self.verdict().to_dict(),
             "ranking": self.rows,
             **({"cross_validation": self.cv.to_dict()} if self.cv is not None else {}),
@@ -257,8 +294,10 @@ class Ranking:
     def _repr_html_(self) -> str:
         from .tables import html_table
 
-        return html_table(self.rows, SUMMARY_COLUMNS + ("at_bound",), caption=f"{self.dataset_name}: ranked by AIC",
-                          notes=self.verdict().sentences())
+        return html_table(self.rows, SUMMARY_COLUMNS + ("at_bound",),
+                          caption=f"{self.dataset_name}: ranked by "
+                                  f"{CRITERION_TEXT[self.criterion]}",
+                          notes=self.verdict().sentences() + list(self.notes))
 
     def parameter_rows(self) -> list[dict[str, Any]]:
         """Long table: combination, parameter, value, stderr, fitted."""
@@ -267,29 +306,56 @@ class Ranking:
                 for r in res.parameter_rows()]
 
 
-ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "status", "k", "n", "sse", "rmse_N", "aic", "delta_aic",
-               "akaike_weight", "aicc", "bic", "n_eff", "aic_eff", "delta_aic_eff", "weight_eff",
-               "bic_eff", "starts_at_best", "converged_at_best", "at_bound", "message")
+ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "status", "k", "n",
+               "sse", "rmse_N", "aic", "delta_aic", "akaike_weight", "aicc", "bic", "n_eff",
+               "aic_eff", "delta_aic_eff", "weight_eff", "bic_eff", "starts_at_best",
+               "converged_at_best", "at_bound", "message")
 
 
-#: The ranking as a reader compares it (the printed table, the notebook's): the other columns
-#: are in the CSV, JSON and DataFrame.
-SUMMARY_COLUMNS = tuple(c for c in ROW_COLUMNS if c not in (
-    "activation", "eccentric", "series", "n", "aicc", "bic", "n_eff", "aic_eff", "bic_eff",
-    "at_bound", "message"))
-PARAMETER_COLUMNS = ("combination", "parameter", "value", "stderr", "fitted")
+#: The ranking as a reader compares it (the printed table, the notebook's): the criterion it is
+#: ranked by first, the naive one beside it; the other columns are in the CSV, JSON and
+#: DataFrame.
+SUMMARY_COLUMNS = ("rank", "combination", "status", "k", "sse", "rmse_N", "delta_aic_eff",
+                   "weight_eff", "delta_aic", "akaike_weight", "starts_at_best",
+                   "converged_at_best")
+PARAMETER_COLUMNS = ("combination", "parameter", "value", "stderr", "stderr_naive", "fitted")
+#: What the ranking is ordered by (``Ranking.criterion``), in words.
+CRITERION_TEXT = {
+    "aic_eff": "AIC_eff (AIC with the likelihood counted for the effective number of "
+               "independent residuals; naive AIC beside it)",
+    "aic": "the naive AIC (no effective sample size of the residuals is known)",
+}
+#: What the standard errors are (``ranking.json`` ``stderr``).
+STDERR_TEXT = ("stderr: Wald standard errors s sqrt(diag (J^T J)^-1), s^2 = SSE/(N-k), scaled by "
+               "sqrt(N/N_eff) with the N_eff of the criteria (fits[...].stderr_n_eff); "
+               "stderr_naive: the same without the scaling, every residual counted as "
+               "independent")
+
+
+def ranking_criterion(rows: Sequence[Mapping[str, Any]]) -> str:
+    """``"aic_eff"`` if the successful rows carry an effective sample size (and so the
+    corrected criterion: :func:`rank_rows` gives it to all or none), else ``"aic"``."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    return "aic_eff" if ok and all(r.get("n_eff") is not None for r in ok) else "aic"
 
 
 def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
-    """Ranking rows sorted by AIC (failed last, ties by name)."""
-    ok = sorted((r for r in results if r.ok), key=lambda r: (r.aic, r.combination))
+    """Ranking rows sorted by AIC_eff, the naive AIC where no effective sample size is known
+    (failed last, ties by name); the naive criteria and weights are in every row beside the
+    corrected ones."""
+    ok = [r for r in results if r.ok]
+    n_eff = reference_n_eff(ok)
+    corrected = math.isfinite(n_eff)
+
+    def eff_of(r: FitResult) -> float:
+        return criteria.aic_eff(r.sse, r.n_points, r.k, n_eff) if corrected else math.nan
+
+    ok.sort(key=lambda r: (eff_of(r) if corrected else r.aic, r.combination))
     failed = sorted((r for r in results if not r.ok), key=lambda r: r.combination)
     aics = [r.aic for r in ok]
     weights = criteria.akaike_weights(aics)
     best = min(aics) if aics else math.nan
-    n_eff = reference_n_eff(ok)
-    effs = [criteria.aic_eff(r.sse, r.n_points, r.k, n_eff) if math.isfinite(n_eff) else math.nan
-            for r in ok]
+    effs = [eff_of(r) for r in ok]
     weights_eff = criteria.akaike_weights(effs)
     best_eff = min(effs) if effs else math.nan
     rows = []
@@ -375,12 +441,13 @@ def compare(
     max_starts
         Adaptive multi-start budget (default ``MAX_STARTS_FACTOR`` × ``starts``; ``starts``
         turns it off): after the first round, every fit that could change the leading group
-        (corrected ΔAIC ≤ ``LEADING_DELTA``) and whose best SSE is not yet reached by ``AGREE``
-        converged starts gets ``starts`` further starts, round after round, until none does
-        or the budget is spent.
+        (corrected ΔAIC ≤ ``LEADING_DELTA``) or that the verdict relies on (the best fit of a
+        sub-model of some role, whatever its ΔAIC) and whose best SSE is not yet reached by
+        ``AGREE`` converged starts gets ``starts`` further starts, round after round, until
+        none does or the budget is spent.
     extend
-        ``"leading"`` (default): only fits within ``LEADING_DELTA`` of the best get further
-        starts; ``"all"``: every fit does (every optimum checked, at more cost).
+        ``"leading"`` (default): only those fits get further starts; ``"all"``: every fit does
+        (every optimum checked, at more cost).
     switching, window, weighting
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
@@ -506,9 +573,12 @@ def compare(
     # adaptive multi-start: further starts where they could change the leading group
     exhausted: set[str] = set()
     while True:
-        rows = {r["combination"]: r for r in rank_rows(list(results.values()))}
+        ranked = rank_rows(list(results.values()))
+        rows = {r["combination"]: r for r in ranked}
+        relied = relied_on(ranked)
         more = [c for c in combos if c.name not in transient and c.name not in exhausted
-                and needs_more_starts(results[c.name], rows[c.name], settings)]
+                and needs_more_starts(results[c.name], rows[c.name], settings,
+                                     c.name in relied)]
         if not more:
             break
         tasks = [(extend_combination,
@@ -530,7 +600,8 @@ def compare(
         # a round that added no start (lost, failed, or no simulable point left) is the last
         exhausted |= {c.name for c in more if results[c.name].n_starts <= before[c.name].n_starts}
     ordered = {c.name: results[c.name] for c in combos}
-    return Ranking(dataset.name, dataset_hash, settings, ordered)
+    return Ranking(dataset.name, dataset_hash, settings, ordered,
+                   notes=switching_notes(dataset, settings.switching, settings.window))
 
 
 def _cost_estimate(dataset, comb: Combination) -> float:

@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import FitError, MusclebenchError
+from .errors import FitError, MusclebenchError, ProtocolError
 from .kernel import status as st
 from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
@@ -141,8 +141,20 @@ class ForwardModel:
                     on[i] = float(v)
                 else:
                     off[i] = float(v)
-        return [Protocol(min(t_on, t_off), max(t_on, t_off), trial.protocol.t_end)
-                for t_on, t_off, trial in zip(on, off, self.trials)]
+        out = []
+        for i, (t_on, t_off, trial) in enumerate(zip(on, off, self.trials)):
+            if t_off < t_on:  # never reorder: a swapped pair is another stimulation
+                raise ProtocolError(
+                    f"trial {trial.label!r}: switching times cross, t_on = {t_on:.6g} s after "
+                    f"t_off = {t_off:.6g} s ({self._switch_names(i)}); a fit keeps "
+                    "t_on <= t_off by its windows (docs/fitting.md, \"Switching times\")")
+            out.append(Protocol(t_on, t_off, trial.protocol.t_end))
+        return out
+
+    def _switch_names(self, i: int) -> str:
+        """The free switching times of trial ``i``, or "nominal" (for an error message)."""
+        names = [p.name for p in self.free[self.n_model:] if p.trial in (None, i)]
+        return ", ".join(names) or "nominal times"
 
     # -- forces ----------------------------------------------------------------------------
     def trial_forces(self, x: np.ndarray, i: int, p: Optional[np.ndarray] = None,
@@ -260,17 +272,100 @@ def forces_at(combination: Combination, params: ModelParameters,
     return ForwardModel(combination, params, trials, []).forces(np.empty(0))
 
 
+def switching_windows(protocol: Protocol, window: tuple[float, float]
+                      ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The fit ranges ``((lo, hi) of t_on, (lo, hi) of t_off)`` of a trial with the nominal
+    ``protocol``: [nominal − window[0], nominal + window[1]], truncated so that neither window
+    leaves the stimulation — t_on ≤ m ≤ t_off with m the midpoint of the nominal train, so the
+    two can never cross — nor the recording (t_on ≥ 0, t_off ≤ t_end).
+
+    Raises
+    ------
+    FitError
+        If a window is empty (a stimulation of zero length at the end of the recording).
+    """
+    before, after = window
+    mid = 0.5 * (protocol.t_on + protocol.t_off)
+    on = (max(0.0, protocol.t_on - before), min(protocol.t_on + after, mid))
+    off = (max(protocol.t_off - before, mid), min(protocol.t_off + after, protocol.t_end))
+    for which, (lo, hi) in (("t_on", on), ("t_off", off)):
+        if not lo < hi:
+            raise FitError(f"switching time {which}: no room to fit it within "
+                           f"[{lo:.6g}, {hi:.6g}] s (nominal t_on = {protocol.t_on:g} s, "
+                           f"t_off = {protocol.t_off:g} s, t_end = {protocol.t_end:g} s, "
+                           f"--window {before:g} {after:g}); use --switching fixed")
+    return on, off
+
+
+def window_truncations(trials: Sequence[TrialSetup], mode: str,
+                       window: tuple[float, float]) -> list[str]:
+    """What :func:`switching_windows` cut off the requested windows, one sentence per kind
+    (empty when nothing was cut, and for ``mode == "fixed"``): the notes a comparison reports
+    beside its result."""
+    if mode == "fixed" or not trials:
+        return []
+    before, after = window
+    first = trials[0].protocol
+    if mode == "shared" and any((t.protocol.t_on, t.protocol.t_off) != (first.t_on, first.t_off)
+                                for t in trials):
+        return []  # no shared switching times: the fits refuse them (switching_parameters)
+    shown = [TrialSetup("shared", 0.0, trials[0].times, _shared_protocol(trials))] \
+        if mode == "shared" else trials
+    mid_cut, end_cut = [], []
+    for t in shown:
+        p = t.protocol
+        try:
+            on, off = switching_windows(p, window)
+        except FitError:  # an empty window: the fits refuse it with this message
+            continue
+        if on[1] < p.t_on + after or off[0] > p.t_off - before:
+            mid_cut.append((t.label, p.t_off - p.t_on, on, off))
+        if off[1] < p.t_off + after:
+            end_cut.append(t.label)
+    what = "the shared switching times" if mode == "shared" else \
+        f"{{n}} of {len(trials)} trials"
+    notes = []
+    if mid_cut:
+        lengths = sorted(1e3 * d for _, d, _, _ in mid_cut)
+        span = f"{lengths[0]:.4g}" + (f"-{lengths[-1]:.4g}" if lengths[-1] > lengths[0] else "")
+        label, _, on, off = mid_cut[0]
+        notes.append(
+            f"switching windows truncated at the midpoint of the stimulation (t_on <= midpoint "
+            f"<= t_off, so that they cannot cross) for {what.format(n=len(mid_cut))}: "
+            f"stimulation {span} ms against "
+            f"--window {before:g} {after:g} s; e.g. {label}: t_on in [{on[0]:.6g}, {on[1]:.6g}] "
+            f"s, t_off in [{off[0]:.6g}, {off[1]:.6g}] s")
+    if end_cut:
+        notes.append(f"t_off windows truncated at the end of the recording for "
+                     f"{what.format(n=len(end_cut))} (e.g. {end_cut[0]})")
+    return notes
+
+
+def _shared_protocol(trials: Sequence[TrialSetup]) -> Protocol:
+    """The nominal protocol of shared switching times: the first trial's, ending with the
+    shortest recording (the shared t_off must lie within every trial)."""
+    p = trials[0].protocol
+    return Protocol(p.t_on, p.t_off, min(t.protocol.t_end for t in trials))
+
+
 def switching_parameters(trials: Sequence[TrialSetup], mode: str,
                          window: tuple[float, float]) -> list[FreeParameter]:
     """Free switching times: ``"per-trial"`` (``switch.<label>.t_on`` / ``.t_off``),
     ``"shared"`` (``switch.t_on``, ``switch.t_off``) or ``"fixed"`` (none), each within
-    [nominal − window[0], nominal + window[1]] (and not before t = 0)."""
-    before, after = window
+    [nominal − window[0], nominal + window[1]] truncated by :func:`switching_windows` (t_on
+    never after the midpoint of the nominal stimulation, t_off never before it: the fitted
+    times cannot cross)."""
     if mode == "fixed":
         return []
 
-    def win(t0: float, kind: str, trial: Optional[int], name: str) -> FreeParameter:
-        return FreeParameter(name, t0, max(0.0, t0 - before), t0 + after, "s", trial, kind)
+    def pair(protocol: Protocol, trial: Optional[int], prefix: str) -> list[FreeParameter]:
+        try:
+            on, off = switching_windows(protocol, window)
+        except FitError as exc:
+            raise FitError(f"{prefix.rstrip('.') or 'switch'}: {exc}") from None
+        return [FreeParameter(f"{prefix}t_on", protocol.t_on, on[0], on[1], "s", trial, "t_on"),
+                FreeParameter(f"{prefix}t_off", protocol.t_off, off[0], off[1], "s", trial,
+                              "t_off")]
 
     if mode == "shared":
         nominal = trials[0].protocol
@@ -281,12 +376,10 @@ def switching_parameters(trials: Sequence[TrialSetup], mode: str,
                            f"{differ[0]!r} has a stimulation protocol of its own "
                            f"({len(differ)} of {len(trials)} differ from trial "
                            f"{trials[0].label!r}); use --switching per-trial or fixed")
-        return [win(nominal.t_on, "t_on", None, "switch.t_on"),
-                win(nominal.t_off, "t_off", None, "switch.t_off")]
+        return pair(_shared_protocol(trials), None, "switch.")
     out = []
     for i, t in enumerate(trials):
-        out.append(win(t.protocol.t_on, "t_on", i, f"switch.{t.label}.t_on"))
-        out.append(win(t.protocol.t_off, "t_off", i, f"switch.{t.label}.t_off"))
+        out += pair(t.protocol, i, f"switch.{t.label}.")
     return out
 
 

@@ -159,6 +159,7 @@ class ProfileResult:
             lo, hi = p.interval
             rows.append({"parameter": name, "estimate": p.estimate,
                          "stderr": self.fit.stderr.get(name),
+                         "stderr_naive": self.fit.stderr_naive.get(name),
                          "lower_95": lo, "upper_95": hi,
                          "kind": p.kind if p.status == "ok" else "failed",
                          "lower_end": p.ends[0], "upper_end": p.ends[1],
@@ -179,9 +180,12 @@ class ProfileResult:
 
 
 def _first_step(fit: FitResult, name: str, lower: float, upper: float) -> float:
-    """One standard error, scaled to the corrected likelihood (× sqrt(N/N_eff)); else
-    ``FALLBACK_STEP`` of the value."""
-    estimate, stderr = fit.values[name], fit.stderr.get(name)
+    """One standard error on the likelihood of the deviance (the naive one × sqrt(N/N_eff),
+    N_eff the fit's, as :attr:`ParameterProfile.n_eff`: the same scaling as the fit's
+    ``stderr`` in a comparison of this one combination); else ``FALLBACK_STEP`` of the
+    value."""
+    estimate = fit.values[name]
+    stderr = fit.stderr_naive.get(name, fit.stderr.get(name))
     scale = max(abs(estimate), 1e-3 * (upper - lower))
     if stderr is not None and math.isfinite(stderr) and stderr > 0:
         if math.isfinite(fit.n_eff) and fit.n_eff > 0:

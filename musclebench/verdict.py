@@ -3,19 +3,49 @@
 For each role (activation, eccentric, series) the Akaike weights of the combinations are summed
 per sub-model: the weight of the evidence that the sub-model belongs to the best combination
 (Burnham & Anderson 2002, §4.2). The verdict uses the weights of the criterion corrected for
-autocorrelated residuals (``weight_eff``, docs/fitting.md); the naive sums are given beside
-them. A role is *decided* when one sub-model holds at least ``DECIDED`` of the summed weight;
+autocorrelated residuals (``weight_eff``, docs/fitting.md; the naive ones, said so, where no
+effective sample size is known); the naive sums are given beside them. Each role's sums rest on
+the best fit of each of its sub-models (:func:`relied_on`); one whose best SSE fewer than
+``AGREE`` converged starts reached is named, since more starts may still lower it. A role is *decided* when one sub-model holds at least ``DECIDED`` of the summed weight;
 otherwise the verdict says that the data cannot decide, and between which.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
+
+from .fit.defaults import AGREE
 
 ROLES = ("activation", "eccentric", "series")
 #: Summed corrected Akaike weight at which a role counts as decided.
 DECIDED = 0.95
+
+
+def relied_on(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[str]]:
+    """The fits the verdict rests on: for every role, the best successful fit (the first in
+    the ranking's order) of each of its sub-models, whose weight dominates that sub-model's
+    sum. ``{combination: ["activation hatze", "series undamped", ...]}`` (what it is the best
+    of), in ranking order."""
+    out: dict[str, list[str]] = {}
+    for role in ROLES:
+        seen: set[str] = set()
+        for r in rows:
+            if r["status"] == "ok" and r[role] not in seen:
+                seen.add(r[role])
+                out.setdefault(r["combination"], []).append(f"{role} {r[role]}")
+    order = [r["combination"] for r in rows if r["combination"] in out]
+    return {c: out[c] for c in order}
+
+
+def _converged(row: Mapping[str, Any]) -> Optional[tuple[int, int]]:
+    """(converged starts at the best, starts) of a ranking row (``converged_at_best``, "n/m");
+    ``None`` if the row does not say."""
+    text = row.get("converged_at_best")
+    if not text:
+        return None
+    n, m = str(text).split("/")
+    return int(n), int(m)
 
 
 @dataclass
@@ -29,10 +59,26 @@ class RoleVerdict:
     decided: bool
     bootstrap: dict[str, float] = field(default_factory=dict)  # sub-model -> win frequency
     replicates: int = 0
+    #: the best fits of this role's sub-models with fewer than ``AGREE`` converged starts at
+    #: their best SSE: (sub-model, combination, "converged/starts")
+    unconverged: list[tuple[str, str, str]] = field(default_factory=list)
+    basis: str = "corrected"  # "naive": no effective sample size, the naive weights
 
     def sentence(self) -> str:
+        return self._decision() + self._convergence()
+
+    def _convergence(self) -> str:
+        if not self.unconverged:
+            return ""
+        fits = ", ".join(f"{c} for {s} ({n} converged starts)" for s, c, n in self.unconverged)
+        return (f"; not converged as surely as the verdict needs ({AGREE} converged starts "
+                f"at the best SSE): {fits}, whose optimum more starts (--max-starts) may "
+                "still lower")
+
+    def _decision(self) -> str:
         w = self.weights[self.favoured]
         naive = self.naive_weights.get(self.favoured, 0.0)
+        kind = "corrected" if self.basis == "corrected" else "naive (no N_eff)"
         if len(self.weights) == 1:
             return f"{self.role}: only {self.favoured} was compared"
         boot = ""
@@ -40,7 +86,7 @@ class RoleVerdict:
             freq = ", ".join(f"{n} {v:.2f}" for n, v in self.bootstrap.items())
             boot = f"; bootstrap wins in {self.replicates} replicates: {freq or 'none'}"
         if self.decided:
-            return (f"{self.role}: {self.favoured} is favoured (summed corrected Akaike weight "
+            return (f"{self.role}: {self.favoured} is favoured (summed {kind} Akaike weight "
                     f"{w:.3g}; naive {naive:.3g}{boot})")
         ranked = sorted(self.weights.items(), key=lambda kv: -kv[1])
         listed = ", ".join(f"{n} ({v:.2g})" for n, v in ranked if v >= 0.01) or ranked[0][0]
@@ -48,7 +94,7 @@ class RoleVerdict:
         if w >= DECIDED:  # decided by the weights, overturned by the bootstrap
             why = f"{self.favoured} holds {w:.3g} of the weight but wins fewer than {DECIDED} " \
                   "of the bootstrap replicates"
-        return (f"{self.role}: the data cannot decide between {listed} (summed corrected "
+        return (f"{self.role}: the data cannot decide between {listed} (summed {kind} "
                 f"Akaike weights; {why}{boot})")
 
 
@@ -65,9 +111,13 @@ class Verdict:
 
     def sentences(self) -> list[str]:
         out = [r.sentence() for r in self.roles]
-        if self.roles:
+        if self.roles and math.isfinite(self.n_eff):
             out.append(f"evidence: AIC with the likelihood counted for N_eff = {self.n_eff:.0f} "
                        f"effective of N = {self.n} points (residual autocorrelation)")
+        elif self.roles:
+            out.append(f"evidence: the naive AIC of N = {self.n} points (no effective sample "
+                       "size of the residuals is known)")
+        if self.roles:
             if self.cv_best is None:
                 out.append("cross-validation not run (--cv)")
             else:
@@ -85,14 +135,20 @@ class Verdict:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "basis": "summed Akaike weights of AIC_eff (residual autocorrelation corrected)",
+            "basis": ("summed Akaike weights of AIC_eff (residual autocorrelation corrected)"
+                      if math.isfinite(self.n_eff) or not self.roles else
+                      "summed Akaike weights of the naive AIC (no effective sample size)"),
+            "agree": AGREE,
             "decided_at": DECIDED,
             "n_eff": self.n_eff if math.isfinite(self.n_eff) else None,
             "n": self.n,
             "cv_best": self.cv_best,
             "roles": {r.role: {"favoured": r.favoured, "decided": r.decided,
                                "weights": r.weights, "naive_weights": r.naive_weights,
-                               "bootstrap": r.bootstrap or None}
+                               "bootstrap": r.bootstrap or None,
+                               "unconverged": [{"sub_model": sm, "combination": c,
+                                                "converged_at_best": n}
+                                               for sm, c, n in r.unconverged]}
                       for r in self.roles},
             "sentences": self.sentences(),
         }
@@ -110,14 +166,25 @@ def verdict(rows: Sequence[dict[str, Any]],
         return Verdict()
     out = Verdict(n_eff=ok[0]["n_eff"] if ok[0]["n_eff"] is not None else math.nan,
                   n=int(ok[0]["n"]))
+    corrected = math.isfinite(out.n_eff)  # rank_rows: every row has N_eff, or none has
+    key = "weight_eff" if corrected else "akaike_weight"
+    relied = relied_on(ok)
     for role in ROLES:
         w: dict[str, float] = {}
         naive: dict[str, float] = {}
         for r in ok:
-            w[r[role]] = w.get(r[role], 0.0) + float(r["weight_eff"])
+            w[r[role]] = w.get(r[role], 0.0) + float(r[key])
             naive[r[role]] = naive.get(r[role], 0.0) + float(r["akaike_weight"])
         favoured = max(sorted(w), key=lambda n: w[n])
-        rv = RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED)
+        rv = RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED,
+                         basis="corrected" if corrected else "naive")
+        if len(w) > 1:
+            for r in ok:
+                if f"{role} {r[role]}" in relied.get(r["combination"], ()):
+                    conv = _converged(r)
+                    if conv is not None and conv[0] < AGREE:
+                        rv.unconverged.append((r[role], r["combination"],
+                                               f"{conv[0]}/{conv[1]}"))
         if boot is not None and boot.n:
             rv.bootstrap = boot.frequencies(role)
             rv.replicates = boot.n

@@ -36,8 +36,10 @@ def test_stops_early_on_an_easy_problem(dataset):
 
 def test_keeps_going_while_starts_do_not_converge(dataset):
     # a budget of 1 evaluation per run: no run takes a step, so no start converges, and the
-    # leading fit gets further starts, round after round, up to the budget; the far-behind one
-    # gets none
+    # leading fit gets further starts, round after round, up to the budget; so does the
+    # far-behind one, the only (so the best) Zajac fit, on which the verdict's activation
+    # weights rest (a far-behind fit the verdict does not rest on gets none:
+    # tests/test_adversarial_evidence.py)
     r = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=1,
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=2)
     truth = r.results[TRUTH]
@@ -45,7 +47,7 @@ def test_keeps_going_while_starts_do_not_converge(dataset):
     assert set(truth.start_stops) <= {"budget", "abandoned"} and len(truth.start_sse) == 7
     assert "budget" in truth.start_stops
     assert truth.sse == min(truth.start_sse)
-    assert r.results[OTHER].n_starts == 2
+    assert r.results[OTHER].n_starts == 7
     assert r.rows[0]["starts_at_best"].endswith("/7")
     # max_starts = starts turns it off
     off = compare(dataset, combos=_combos(), starts=2, max_starts=2, max_nfev=2,
@@ -89,5 +91,6 @@ def test_a_round_that_adds_no_start_is_the_last(dataset, monkeypatch):
     r = compare(dataset, combos=_combos(), starts=2, max_starts=8, max_nfev=2,
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
     truth = r.results[TRUTH]
-    assert len(calls) == 1 and truth.n_starts == 2
+    # one round, one call for each fit (both are relied on by the verdict), no second round
+    assert len(calls) == 2 and truth.n_starts == 2 and r.results[OTHER].n_starts == 2
     assert "further starts failed: no simulable point" in truth.message

@@ -170,8 +170,12 @@ def test_fit_pushed_against_a_bound_is_flagged_with_errors_for_the_rest():
     r = problem.residuals(x)
     J = problem.jacobian(x, r)[:, :1]
     s2 = float(r @ r) / (problem.n_points - 2)
-    assert res.stderr["ce.A_rel0"] == pytest.approx(math.sqrt(s2 / float(J[:, 0] @ J[:, 0])),
-                                                    rel=1e-6)
+    naive = math.sqrt(s2 / float(J[:, 0] @ J[:, 0]))
+    assert res.stderr_naive["ce.A_rel0"] == pytest.approx(naive, rel=1e-6)
+    # the reported one counts the residuals' information for N_eff, not N, points
+    assert res.stderr_n_eff == res.n_eff < problem.n_points
+    assert res.stderr["ce.A_rel0"] == pytest.approx(
+        naive * math.sqrt(problem.n_points / res.n_eff), rel=1e-6)
     row = rank_rows([res])[0]
     assert row["at_bound"] == "series.R_SE (lower)"
 

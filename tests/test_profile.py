@@ -71,7 +71,9 @@ def test_determined_parameter_is_identifiable_with_the_truth_inside(result, data
     lo, hi = tau.interval
     assert lo < truth < hi
     # the profile is nearly quadratic: its half-width is about 1.96 corrected standard errors
-    se = res.fit.stderr["activation.tau"] * math.sqrt(res.fit.n_points / res.fit.n_eff)
+    se = res.fit.stderr["activation.tau"]  # scaled by sqrt(N/N_eff), as the deviance
+    assert se == pytest.approx(res.fit.stderr_naive["activation.tau"]
+                               * math.sqrt(res.fit.n_points / res.fit.n_eff), rel=1e-12)
     assert (hi - lo) / 2 == pytest.approx(math.sqrt(THRESHOLD_95) * se, rel=0.25)
     # every grid point inside the interval lies below the threshold, those outside above
     for p in tau.points:

@@ -127,20 +127,40 @@ def load_fit_values(path: str | Path) -> FitValues:
     if not result.ok:
         raise MusclebenchError(f"fit result {path}{where}: the fit of {result.combination} "
                                f"failed ({result.message or 'no message'})")
-    return FitValues(_numeric(result.values, path), result.combination, str(path), result)
+    values = _numeric(result.values, path)
+    _check_switching_order(values, f"fit result {path}{where}")
+    return FitValues(values, result.combination, str(path), result)
+
+
+def _check_switching_order(values: Mapping[str, float], where: str) -> None:
+    """Refuse fitted switching times that cross (t_on after t_off of the same trial): no
+    stimulation has them, and an analysis reading them would report a meaningless delay."""
+    for key, on in values.items():
+        if not (key.startswith("switch.") and key.endswith(".t_on")):
+            continue
+        off_key = key[: -len(".t_on")] + ".t_off"
+        if off_key in values and on > values[off_key]:
+            raise ParameterError(f"{where}: {key} = {on:.6g} s is after {off_key} = "
+                                 f"{values[off_key]:.6g} s (switching times that cross; a "
+                                 "fit of this musclebench keeps t_on <= t_off, refit it)")
 
 
 def _best_ranked(doc: Mapping[str, Any], path: Path) -> tuple[Any, str]:
-    """The fit of the first successful row of a ranking.json."""
+    """The fit of the best successful row of a ranking.json by the ranking's criterion: the
+    lowest ``aic_eff`` when every successful row has one (also in a file of an earlier version
+    that ordered its rows by the naive AIC), else the first successful row."""
     fits = doc["fits"]
-    for row in doc["ranking"]:
-        if isinstance(row, Mapping) and row.get("status") == "ok":
-            name = row.get("combination")
-            if name not in fits:
-                raise MusclebenchError(f"fit result {path}: the ranking names {name!r}, which "
-                                       "is not among its \"fits\"")
-            return fits[name], f"[\"fits\"][{name!r}]"
-    raise MusclebenchError(f"fit result {path}: the ranking has no successful fit")
+    ok = [r for r in doc["ranking"] if isinstance(r, Mapping) and r.get("status") == "ok"]
+    if not ok:
+        raise MusclebenchError(f"fit result {path}: the ranking has no successful fit")
+    row = ok[0]
+    if all(isinstance(r.get("aic_eff"), (int, float)) for r in ok):
+        row = min(ok, key=lambda r: r["aic_eff"])  # ties: the first (min keeps it)
+    name = row.get("combination")
+    if name not in fits:
+        raise MusclebenchError(f"fit result {path}: the ranking names {name!r}, which "
+                               "is not among its \"fits\"")
+    return fits[name], f"[\"fits\"][{name!r}]"
 
 
 def _fit_result(blob: Any, where: str):

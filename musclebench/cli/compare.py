@@ -37,7 +37,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..comparison import SUMMARY_COLUMNS, compare
+    from ..comparison import CRITERION_TEXT, SUMMARY_COLUMNS, compare
     from ..data.dataset import load_dataset
     from ..registry import get_registry
     from ..files import printable
@@ -93,8 +93,10 @@ def run(args) -> int:
     elif args.format == "csv":
         emit(ranking.to_csv())
     else:
-        emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, {dataset.n_points} points); "
-             f"ranked by AIC\n")
+        emit(f"dataset {printable(dataset.name)} ({len(dataset.trials)} trials, "
+             f"{dataset.n_points} points); ranked by {CRITERION_TEXT[ranking.criterion]}\n")
+        for note in ranking.notes:
+            emit(f"note: {printable(note)}\n")
         for sentence in ranking.verdict().sentences():
             emit(f"verdict: {printable(sentence)}\n")
         emit(format_table(ranking.rows, SUMMARY_COLUMNS, floatfmt=".5g"))
@@ -127,7 +129,13 @@ def run(args) -> int:
                 emit(f"failed: {printable(msg)}\n")
         best = ranking.best
         if best:
-            emit(f"best: {best.combination} (RMSE {best.rmse:.4g} N)\n")
+            row = next(r for r in ranking.rows if r["combination"] == best.combination)
+            by = ("lowest AIC_eff" if ranking.criterion == "aic_eff" else
+                  "lowest naive AIC, no N_eff known")
+            naive = min((r for r in ranking.rows if r["status"] == "ok"),
+                        key=lambda r: (r["aic"], r["combination"]))
+            also = "" if naive is row else f"; lowest naive AIC: {naive['combination']}"
+            emit(f"best: {best.combination} ({by}; RMSE {best.rmse:.4g} N{also})\n")
     _warn_unconverged(ranking)
     return 0
 

@@ -11,3 +11,7 @@ DEFAULT_MAX_NFEV = 60
 DEFAULT_WINDOW = (0.05, 0.05)
 #: Default budget of the adaptive multi-start, in multiples of the starts.
 MAX_STARTS_FACTOR = 4
+#: Adaptive multi-start: converged starts that must reach a fit's best SSE (within
+#: ``SAME_OPTIMUM_RTOL``) before it needs no further starts; the verdict says which fits it
+#: relies on fall short of it.
+AGREE = 3

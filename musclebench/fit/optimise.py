@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable, Optional
 
 import lmfit
@@ -62,10 +62,18 @@ STOPS = ("converged", "abandoned", "budget", "failed")
 #: budget, or none (a failed start, or nothing to optimise). A start still improving when its
 #: restarts ran out stops at ``budget`` whatever its last run's test.
 CRITERIA = ("gtol", "ftol", "xtol", "ftol+xtol", "budget", "none")
-#: A fitted value within this fraction of its bound range from a bound is at that bound. lmfit's
-#: bounded parametrisation approaches a bound only asymptotically, so an optimum beyond the
-#: bound ends a little inside it (e.g. B_rel0 = 19.9985 of [0.05, 20] on the measured piglet
-#: curves, 7.5e-5 of the range): its standard error would be meaningless.
+#: At a bound (:func:`bound_hits`): a fitted value within ``BOUND_NEAR`` of its bound range
+#: from a bound is a candidate, and it is *at* the bound when the Gauss–Newton step from the
+#: optimum (the minimum of the local quadratic model of the SSE, the parameters already found at
+#: a bound held there) lies on or beyond that bound: the SSE still falls towards the bound, so
+#: the optimum is held by it (a positive KKT multiplier). lmfit's bounded parametrisation
+#: approaches a bound only asymptotically, so an optimum beyond the bound ends a little inside
+#: it, at a distance that depends on where the run happened to stop (B_rel0 = 19.9985 and
+#: 19.9893 of [0.05, 20] on the measured piglet curves, 7.5e-5 and 5.4e-4 of the range): no
+#: distance alone separates those from an optimum just inside the bound.
+BOUND_NEAR = 1e-2
+#: Only where the residuals at the optimum cannot be computed (no Gauss–Newton step): a value
+#: within this fraction of its bound range from a bound is at that bound.
 BOUND_RTOL = 1e-4
 
 
@@ -79,7 +87,12 @@ class FitResult:
     message: str = ""
     values: dict[str, float] = field(default_factory=dict)
     free: list[str] = field(default_factory=list)
+    #: standard errors for the autocorrelated residuals: ``stderr_naive`` × sqrt(N/N_eff) with
+    #: N_eff = ``stderr_n_eff`` (the comparison's, that of its criteria; NaN: not corrected)
     stderr: dict[str, Optional[float]] = field(default_factory=dict)
+    #: Wald standard errors from s² (JᵀJ)⁻¹, every one of the N residuals counted as independent
+    stderr_naive: dict[str, Optional[float]] = field(default_factory=dict)
+    stderr_n_eff: float = math.nan
     correlated: list[tuple[str, str, float]] = field(default_factory=list)
     sse: float = math.nan
     n_points: int = 0
@@ -96,6 +109,10 @@ class FitResult:
     start_sse: list[float] = field(default_factory=list)
     nfev: int = 0
     seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.stderr and not self.stderr_naive:  # given standard errors alone: naive ones
+            self.stderr_naive = dict(self.stderr)
 
     @property
     def ok(self) -> bool:
@@ -130,9 +147,20 @@ class FitResult:
     def bic(self) -> float:
         return criteria.bic(self.sse, self.n_points, self.k) if self.ok else math.nan
 
+    def with_stderr_n_eff(self, n_eff: float) -> "FitResult":
+        """This result with ``stderr`` = ``stderr_naive`` × sqrt(N/``n_eff``) (the naive ones
+        unchanged when ``n_eff`` is not a positive number); see docs/fitting.md, "Standard
+        errors and correlations"."""
+        good = math.isfinite(n_eff) and n_eff > 0 and self.n_points > 0
+        factor = math.sqrt(self.n_points / n_eff) if good else 1.0
+        stderr = {n: None if v is None else v * factor for n, v in self.stderr_naive.items()}
+        return replace(self, stderr=stderr, stderr_n_eff=float(n_eff) if good else math.nan)
+
     def parameter_rows(self) -> list[dict[str, Any]]:
-        """One row per parameter: name, value, standard error, fitted, at a bound."""
+        """One row per parameter: name, value, standard error (corrected for the residuals'
+        autocorrelation, see ``stderr``), naive standard error, fitted, at a bound."""
         return [{"parameter": n, "value": v, "stderr": self.stderr.get(n),
+                 "stderr_naive": self.stderr_naive.get(n),
                  "fitted": n in self.free, "at_bound": self.at_bound.get(n)}
                 for n, v in self.values.items()]
 
@@ -144,8 +172,11 @@ class FitResult:
                               notes=[self.message])
         note = (f"SSE {self.sse:.6g}, RMSE {self.rmse:.4g} N, k = {self.k}, AIC {self.aic:.2f}; "
                 f"{self.n_best_converged}/{self.n_starts} starts converged at the best")
+        if math.isfinite(self.stderr_n_eff):
+            note += (f"; stderr × sqrt(N/N_eff) for N_eff = {self.stderr_n_eff:.4g} of "
+                     f"N = {self.n_points} (stderr_naive: every point independent)")
         return html_table([r for r in self.parameter_rows() if r["fitted"]],
-                          ["parameter", "value", "stderr", "at_bound"],
+                          ["parameter", "value", "stderr", "stderr_naive", "at_bound"],
                           caption=self.combination, notes=[note], floatfmt=".6g")
 
     def to_dict(self) -> dict[str, Any]:
@@ -162,8 +193,9 @@ class FitResult:
         d["sse"] = math.nan if d.get("sse") is None else d["sse"]
         d["start_sse"] = [math.inf if s is None else s for s in d.get("start_sse", [])]
         d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
-        if d.get("n_eff", 0.0) is None:
-            d["n_eff"] = math.nan
+        for key in ("n_eff", "stderr_n_eff"):
+            if d.get(key, 0.0) is None:
+                d[key] = math.nan
         if "residual_rho" in d and isinstance(d["residual_rho"], dict):
             d["residual_rho"] = {k: math.nan if v is None else v
                                  for k, v in d["residual_rho"].items()}
@@ -501,9 +533,10 @@ class _Starts:
         if self.best is None:  # the earlier fit's best stands
             assert prev is not None
             sse = prev.sse
-            fields = dict(values=prev.values, stderr=prev.stderr, correlated=prev.correlated,
-                          at_bound=prev.at_bound, residual_rho=prev.residual_rho,
-                          n_eff=prev.n_eff)
+            fields = dict(values=prev.values, stderr=prev.stderr,
+                          stderr_naive=prev.stderr_naive, stderr_n_eff=prev.stderr_n_eff,
+                          correlated=prev.correlated, at_bound=prev.at_bound,
+                          residual_rho=prev.residual_rho, n_eff=prev.n_eff)
         else:
             sse, xbest = self.best
             at_bound: dict[str, str] = {}
@@ -512,15 +545,18 @@ class _Starts:
             xb = problem.x0 if xbest is None else xbest
             r, err = problem.safe_residuals(xb)
             if xbest is not None:
-                at_bound = bound_hits(problem, xb)
-                stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound)
+                J = problem.jacobian(xb, r) if not err else None
+                at_bound = bound_hits(problem, xb, r if not err else None, J)
+                stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound, J)
             rho, n_eff = residual_structure(problem, r, err)
-            fields = dict(values=problem.values(xb), stderr=stderr, correlated=correlated,
-                          at_bound=at_bound, residual_rho=rho, n_eff=n_eff)
+            fields = dict(values=problem.values(xb), stderr_naive=stderr,
+                          correlated=correlated, at_bound=at_bound, residual_rho=rho,
+                          n_eff=n_eff)
         n_best = sum(1 for s in self.sse
                      if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
+        # this fit's own N_eff; a comparison rescales to the N_eff of its criteria
         return FitResult(comb.name, comb.key, "ok", message=message, sse=sse, n_best=n_best,
-                         **fields, **common)
+                         **fields, **common).with_stderr_n_eff(fields["n_eff"])
 
 
 def residual_structure(problem: FitProblem, r: np.ndarray, err: Optional[str] = None
@@ -555,27 +591,80 @@ def _stop_reason(criterion: str) -> str:
     return "budget" if criterion == "budget" else "failed"
 
 
-def bound_hits(problem: FitProblem, x: np.ndarray) -> dict[str, str]:
-    """Free parameters (switching times included) within ``BOUND_RTOL`` of the bound range
-    from a bound: ``{name: "lower" | "upper"}``."""
-    out: dict[str, str] = {}
-    for name, v, lo, hi in zip(problem.names, x, problem.lower, problem.upper):
-        tol = BOUND_RTOL * (hi - lo) if math.isfinite(hi - lo) else BOUND_RTOL * max(abs(v), 1.0)
-        if v - lo <= tol:
-            out[name] = "lower"
-        elif hi - v <= tol:
-            out[name] = "upper"
+def bound_hits(problem: FitProblem, x: np.ndarray, r: Optional[np.ndarray] = None,
+               J: Optional[np.ndarray] = None) -> dict[str, str]:
+    """Free parameters (switching times included) at a bound at the optimum x:
+    ``{name: "lower" | "upper"}``.
+
+    One rule for every fit (``BOUND_NEAR``): a value within ``BOUND_NEAR`` of its bound range
+    from a bound is at that bound when the Gauss–Newton step δ = −(JᵀJ)⁺ Jᵀr from x takes it
+    to or beyond the bound, i.e. the local quadratic model of the SSE, with the others free,
+    has its minimum outside the box: the SSE's reduced gradient points out of the bound (the
+    KKT condition of an active bound). A parameter found at a bound is then held there and
+    the step recomputed for the others, until no more are found. An optimum just inside a
+    bound has δ ≈ 0 and is not at it, however close. ``r`` and ``J`` are the residuals and
+    their Jacobian at x (computed if not given); if the residuals cannot be computed, a value
+    within ``BOUND_RTOL`` of its range from a bound is at it.
+    """
+    lo, hi = problem.lower, problem.upper
+    near: dict[int, str] = {}
+    for j, (v, a, b) in enumerate(zip(x, lo, hi)):
+        span = b - a if math.isfinite(b - a) else max(abs(v), 1.0)
+        if v - a <= BOUND_NEAR * span:
+            near[j] = "lower"
+        elif b - v <= BOUND_NEAR * span:
+            near[j] = "upper"
+    if not near:
+        return {}
+    if r is None:
+        r, err = problem.safe_residuals(x)
+        if err:
+            return _close_to_bound(problem, x, near)
+    if J is None:
+        J = problem.jacobian(x, r)
+    if not np.all(np.isfinite(J)):
+        return _close_to_bound(problem, x, near)
+    held: dict[int, str] = {}
+    while True:
+        free = [j for j in range(x.size) if j not in held]
+        step = np.zeros(x.size)
+        if free:
+            Jf = J[:, free]
+            norms = np.linalg.norm(Jf, axis=0)
+            norms[norms == 0] = 1.0
+            d, *_ = np.linalg.lstsq(Jf / norms, -r, rcond=1e-12)
+            step[free] = d / norms
+        found = {j: side for j, side in near.items() if j not in held and (
+            x[j] + step[j] <= lo[j] if side == "lower" else x[j] + step[j] >= hi[j])}
+        if not found:
+            break
+        held.update(found)
+    return {problem.names[j]: side for j, side in sorted(held.items())}
+
+
+def _close_to_bound(problem: FitProblem, x: np.ndarray, near: dict[int, str]) -> dict[str, str]:
+    """The fallback of :func:`bound_hits`: candidates within ``BOUND_RTOL`` of a bound."""
+    lo, hi = problem.lower, problem.upper
+    out = {}
+    for j, side in near.items():
+        span = hi[j] - lo[j] if math.isfinite(hi[j] - lo[j]) else max(abs(x[j]), 1.0)
+        gap = x[j] - lo[j] if side == "lower" else hi[j] - x[j]
+        if gap <= BOUND_RTOL * span:
+            out[problem.names[j]] = side
     return out
 
 
 def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Optional[str],
-                   sse: float, at_bound: dict[str, str]
+                   sse: float, at_bound: dict[str, str], J_full: Optional[np.ndarray] = None
                    ) -> tuple[dict[str, Optional[float]], list[tuple[str, str, float]]]:
-    """Standard errors and strong correlations at the optimum x, from the Jacobian.
+    """Naive standard errors and strong correlations at the optimum x, from the Jacobian
+    (``J_full``, computed if not given).
 
     cov = s² (JᵀJ)⁻¹ with s² = SSE/(N − k), over the parameters *not* at a bound (a parameter
     at a bound is held there: its standard error is ``None`` and it is named in ``at_bound``,
-    so that the others keep theirs). ``None`` also for a singular information matrix.
+    so that the others keep theirs). ``None`` also for a singular information matrix. Every
+    residual counts as independent here; :meth:`FitResult.with_stderr_n_eff` scales them for
+    the residuals' autocorrelation.
     """
     names = problem.names
     stderr: dict[str, Optional[float]] = {n: None for n in names}
@@ -584,7 +673,7 @@ def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Opti
     dof = problem.n_points - len(names)
     if not inner or dof <= 0 or err:
         return stderr, correlated
-    J = problem.jacobian(x, r0)[:, inner]
+    J = (problem.jacobian(x, r0) if J_full is None else J_full)[:, inner]
     scale = np.sqrt(np.sum(J * J, axis=0))
     if not np.all(scale > 0):
         return stderr, correlated

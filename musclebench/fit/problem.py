@@ -11,7 +11,9 @@ criteria are comparable.
 
 Switching times are parameters too (``switch.<trial>.t_on``, ``switch.<trial>.t_off``) inside a
 window around the nominal protocol, since the effective stimulation lags the recorded one (the
-electro-mechanical delay). A switching time touches one trial only; the forward model
+electro-mechanical delay); the windows end at the midpoint of the nominal stimulation, so that
+t_on ≤ t_off holds at every point a fit can reach (:func:`musclebench.forward.switching_windows`).
+A switching time touches one trial only; the forward model
 (:class:`musclebench.forward.ForwardModel`), which owns every simulation of the fit, uses that
 structure for the Jacobian and re-simulates just that trial for its column.
 """
@@ -25,7 +27,8 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from ..errors import FitError, MusclebenchError, ParameterError
-from ..forward import FreeParameter, ForwardModel, TrialSetup, model_free, switching_parameters
+from ..forward import (FreeParameter, ForwardModel, TrialSetup, model_free, switching_parameters,
+                       window_truncations)
 from ..model.combination import Combination, ModelParameters
 from .defaults import DEFAULT_WINDOW
 from ..simulate import MAX_STEPS, Protocol
@@ -65,6 +68,28 @@ def _check_modes(switching: str, weighting: str) -> None:
         raise FitError(f"switching must be one of {SWITCHING_MODES}, got {switching!r}")
     if weighting not in WEIGHTINGS:
         raise FitError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+
+
+def trial_setups(dataset) -> list[TrialSetup]:
+    """The trials of ``dataset`` as the forward model sees them: label, length, sample times
+    and nominal protocol (the dataset's or the trial's own, ending no earlier than its last
+    sample)."""
+    setups = []
+    for t in dataset.trials:
+        ts = np.ascontiguousarray(t.time, dtype=float)
+        nominal = dataset.trial_protocol(t.id)
+        setups.append(TrialSetup(t.id, t.l_mtc, ts, Protocol(
+            nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1])))))
+    return setups
+
+
+def switching_notes(dataset, switching: str,
+                    window: tuple[float, float] = DEFAULT_WINDOW) -> list[str]:
+    """What the switching-time windows of a fit of ``dataset`` had to cut off the requested
+    ``window`` (:func:`musclebench.forward.window_truncations`); empty if nothing."""
+    _check_modes(switching, "trial")
+    return window_truncations(trial_setups(dataset), switching,
+                              (float(window[0]), float(window[1])))
 
 
 def lmfit_name(qualified: str) -> str:
@@ -126,12 +151,7 @@ class FitProblem:
                     f"--fit: {combination.name} has no parameter {', '.join(map(repr, unknown))}"
                 )
             names = [n for n in fit if n not in (fix or {})]
-        times = [np.ascontiguousarray(t.time, dtype=float) for t in trials]
-        setups = []
-        for t, ts in zip(trials, times):
-            nominal = dataset.trial_protocol(t.id)  # the dataset's protocol or the trial's own
-            setups.append(TrialSetup(t.id, t.l_mtc, ts, Protocol(
-                nominal.t_on, nominal.t_off, max(nominal.t_end, float(ts[-1])))))
+        setups = trial_setups(dataset)
         ranges = dict(getattr(dataset, "fit_bounds", {}) or {})
         ranges.update(bounds or {})
         self._build(combination, base, names, setups, [t.force for t in trials], switching,
@@ -194,6 +214,8 @@ class FitProblem:
         self.fit_bounds = {p.name: (p.lower, p.upper) for p in free if p.name in (ranges or {})}
         self.n_model = len(free)
         free += switching_parameters(setups, switching, self.window)
+        #: what the switching windows had to cut off ``window`` (docs/fitting.md)
+        self.window_notes = window_truncations(setups, switching, self.window)
         if start:  # start values other than the preset (a warm start), kept within the bounds
             free = [replace(p, value=min(max(float(start[p.name]), p.lower), p.upper))
                     if p.name in start else p for p in free]

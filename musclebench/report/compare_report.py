@@ -4,7 +4,8 @@ Files (each written atomically): ``ranking.csv``, ``ranking.json`` (ranking, eve
 objective, provenance: versions, dataset hash, seed and settings), ``parameters.csv``,
 ``figures/<combination>.<fmt>`` (per trial: data, the model on a dense grid, rise and
 relaxation zooms, residuals; the truth on a synthetic dataset), ``figures/overlay.<fmt>`` (the
-top three combinations on the same data), ``figures/ranking.<fmt>``,
+top three combinations of the ranking, by its criterion, on the same data),
+``figures/ranking.<fmt>``,
 ``figures/waterfall.<fmt>`` and ``report.md`` tying them together; ``<fmt>`` is ``png``,
 ``svg`` or ``pdf`` (``--figure-format``). ``fits/`` holds one JSON per finished fit (written
 during the run; used by ``--resume``).
@@ -25,7 +26,7 @@ from .figures import (FORMATS, check_format, fit_figure, overlay_figure, ranking
 from ..files import atomic_write, format_csv, safe_filename
 
 
-#: How many of the best combinations the overlay figure shows.
+#: How many of the best combinations (in the ranking's order: AIC_eff) the overlay figure shows.
 OVERLAY_TOP = 3
 
 
@@ -83,7 +84,7 @@ def write_compare_outputs(ranking, dataset, combos: dict[str, Combination], outp
         overlay = f"overlay.{fmt}"
         keep.add(overlay)
     if any(r["status"] == "ok" for r in ranking.rows):
-        for name, fig in (("ranking", ranking_figure(ranking.rows)),
+        for name, fig in (("ranking", ranking_figure(ranking.rows, ranking.criterion)),
                           ("waterfall", waterfall_figure(
                               [ranking.results[r["combination"]] for r in ranking.rows]))):
             save(fig, figs / f"{name}.{fmt}")
@@ -148,7 +149,7 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
     ``overlay`` the overlay figure's file of the ``top`` combinations (``None``: not drawn),
     ``truth`` whether the figures show a synthetic dataset's truth, ``notes`` what could not
     be drawn."""
-    from ..comparison import OBJECTIVE
+    from ..comparison import CRITERION_TEXT, OBJECTIVE
     from ..provenance import provenance
 
     prov = provenance(ranking.settings.to_dict())
@@ -165,29 +166,37 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
         f"- plugins: {', '.join(prov['plugin_packages'])}",
         f"- settings: `{ranking.settings.to_dict()}`",
         f"- objective: {OBJECTIVE}",
+    ]
+    lines += [f"- note: {n}" for n in getattr(ranking, "notes", ())]
+    lines += [
         "",
         "## Verdict",
         "",
     ]
     lines += [f"- {s}" for s in ranking.verdict().sentences()] or ["- no combination was fitted"]
+    corrected = ranking.criterion == "aic_eff"
     lines += [
         "",
-        "## Ranking (by AIC)",
+        f"## Ranking (by {'AIC_eff' if corrected else 'the naive AIC'})",
         "",
-        "ΔAIC_eff and weight_eff count the likelihood for the effective number of independent "
-        "residuals (docs/fitting.md); \"converged\" counts the starts at the best SSE that "
-        "stopped on a convergence criterion, not on the evaluation budget.",
+        f"Ranked by {CRITERION_TEXT[ranking.criterion]}. ΔAIC_eff and weight_eff count the "
+        "likelihood for the effective number of independent residuals (docs/fitting.md); "
+        "ΔAIC, weight and BIC are the naive criteria, every residual counted as independent. "
+        "\"converged\" counts the starts at the best SSE that stopped on a convergence "
+        "criterion, not on the evaluation budget.",
         "",
-        "| rank | combination | status | k | RMSE [N] | AIC | ΔAIC | weight | ΔAIC_eff | "
-        "weight_eff | BIC | starts at best | converged | at a bound |",
+        "| rank | combination | status | k | RMSE [N] | ΔAIC_eff | weight_eff | AIC (naive) | "
+        "ΔAIC (naive) | weight (naive) | BIC (naive) | starts at best | converged | "
+        "at a bound |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in ranking.rows:
         lines.append(
             f"| {_f(r['rank'])} | {r['combination']} | {r['status']} | {_f(r['k'])} | "
-            f"{_f(r['rmse_N'])} | {_f(r['aic'], '.1f')} | {_f(r['delta_aic'], '.1f')} | "
-            f"{_f(r['akaike_weight'], '.3g')} | {_f(r['delta_aic_eff'], '.1f')} | "
-            f"{_f(r['weight_eff'], '.3g')} | {_f(r['bic'], '.1f')} | "
+            f"{_f(r['rmse_N'])} | {_f(r['delta_aic_eff'], '.1f')} | "
+            f"{_f(r['weight_eff'], '.3g')} | {_f(r['aic'], '.1f')} | "
+            f"{_f(r['delta_aic'], '.1f')} | {_f(r['akaike_weight'], '.3g')} | "
+            f"{_f(r['bic'], '.1f')} | "
             f"{_f(r['starts_at_best'])} | {_f(r['converged_at_best'])} | "
             f"{_f(r['at_bound']) if r['at_bound'] else ''} |"
         )
@@ -227,7 +236,12 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
                   "the best start and was not refined further; `budget`: still improving when its restarts ran "
                   "out (not an optimum).", "",
                   f"![waterfall](figures/waterfall.{figure_format})", ""]
-    lines += ["", "## Fitted parameters", ""]
+    lines += ["", "## Fitted parameters", "",
+              "Standard errors: Wald, s² (JᵀJ)⁻¹ with s² = SSE/(N − k); \"std. error\" scaled by "
+              "sqrt(N/N_eff) for the autocorrelated residuals, with the N_eff of the ranking's "
+              "criteria (the same evidence), \"naive\" with every residual counted as "
+              "independent (docs/fitting.md). At a bound: the fit's SSE still falls towards "
+              "the bound there, so the value is the bound's, not an estimate with an error.", ""]
     for r in ranking.rows:
         res = ranking.results[r["combination"]]
         if not res.ok:
@@ -235,11 +249,15 @@ def render_markdown(ranking, dataset, fig_names: dict[str, str], figure_format: 
         lines += [f"### {res.combination}", ""]
         if res.combination in fig_names:
             lines += [f"![{res.combination}](figures/{fig_names[res.combination]})", ""]
-        lines += ["| parameter | value | std. error |", "|---|---|---|"]
+        scaled = (f"std. error (N_eff = {res.stderr_n_eff:.4g})"
+                  if math.isfinite(res.stderr_n_eff) else "std. error (naive: no N_eff)")
+        lines += [f"| parameter | value | {scaled} | naive std. error |", "|---|---|---|---|"]
         for n in res.free:
-            se = (f"at its {res.at_bound[n]} bound" if n in res.at_bound
-                  else _f(res.stderr.get(n), '.3g'))
-            lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {se} |")
+            if n in res.at_bound:
+                se = naive = f"at its {res.at_bound[n]} bound"
+            else:
+                se, naive = _f(res.stderr.get(n), '.3g'), _f(res.stderr_naive.get(n), '.3g')
+            lines.append(f"| {n} | {_f(res.values[n], '.6g')} | {se} | {naive} |")
         if res.start_sse:
             lines += ["", f"Starts: {res.n_starts} ({_stops_summary(res)}); sorted final SSE: "
                       + ", ".join(_f(x, ".6g") for x in sorted(res.start_sse))]

@@ -267,22 +267,39 @@ def overlay_figure(dataset, entries: Sequence[tuple[str, str, Sequence]],
     return fig
 
 
-def ranking_figure(rows: Sequence[dict]):
-    """ΔAIC (log scale) and Akaike weight of every successful combination."""
+def ranking_figure(rows: Sequence[dict], criterion: str = "aic_eff"):
+    """The ranking's criterion of every successful combination, in rank order: ΔAIC_eff (log
+    scale) and its Akaike weight as bars, the naive ΔAIC and weight marked beside them
+    (hollow diamonds); with ``criterion == "aic"`` (no effective sample size) the naive ones as
+    bars."""
     plt = pyplot()
     ok = [r for r in rows if r["status"] == "ok"]
     names = [r["combination"] for r in ok]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(PAGE_WIDTH, 0.16 * max(len(ok), 3) + 0.9),
-                             sharey=True)
+    corrected = criterion == "aic_eff" and all(r.get("delta_aic_eff") is not None for r in ok)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(PAGE_WIDTH, 0.16 * max(len(ok), 3) + 1.1),
+                                 sharey=True)
     y = np.arange(len(ok))
-    a1.barh(y, [max(r["delta_aic"], 1e-3) for r in ok], color=COLOURS["bar"])
+    delta, weight = ("delta_aic_eff", "weight_eff") if corrected else \
+        ("delta_aic", "akaike_weight")
+    label = "ΔAIC_eff" if corrected else "ΔAIC (naive; no N_eff)"
+    a1.barh(y, [max(r[delta], 1e-3) for r in ok], color=COLOURS["bar"], label=label)
+    a2.barh(y, [r[weight] for r in ok], color=COLOURS["weight"],
+            label="weight_eff" if corrected else "Akaike weight (naive)")
+    if corrected:  # the naive criteria, marked
+        marks = dict(ls="none", marker="D", ms=3.0, mfc="none", color="black")
+        a1.plot([max(r["delta_aic"], 1e-3) for r in ok], y, label="ΔAIC (naive)", **marks)
+        a2.plot([r["akaike_weight"] for r in ok], y, label="Akaike weight (naive)", **marks)
     a1.set_xscale("log")
-    a1.set_xlabel("ΔAIC (log scale; best = 0 drawn at 1e-3)")
+    a1.set_xlabel(f"{label} (log scale; best = 0 drawn at 1e-3)")
     a1.set_yticks(y, names)
     a1.invert_yaxis()
-    a2.barh(y, [r["akaike_weight"] for r in ok], color=COLOURS["weight"])
-    a2.set_xlabel("Akaike weight")
+    a2.set_xlabel("weight_eff" if corrected else "Akaike weight (naive)")
     a2.set_xlim(0, 1)
+    for ax in (a1, a2):
+        ax.legend(loc="lower right", fontsize=6)
+    fig.suptitle("Ranked by " + ("AIC_eff (corrected for autocorrelated residuals)"
+                                 if corrected else "the naive AIC (no N_eff)"), x=0.01,
+                 ha="left")
     fig.tight_layout()
     return fig
 

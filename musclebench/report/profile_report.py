@@ -13,7 +13,8 @@ from ..files import atomic_write, format_csv, safe_filename, write_json
 from ..provenance import provenance
 
 POINT_COLUMNS = ("parameter", "value", "sse", "deviance", "status", "message")
-INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "lower_95", "upper_95", "kind",
+INTERVAL_COLUMNS = ("parameter", "estimate", "stderr", "stderr_naive", "lower_95", "upper_95",
+                    "kind",
                     "lower_end", "upper_end", "bounds", "points", "failed_points",
                     "lower_sse_found", "message")
 
@@ -77,11 +78,15 @@ def render_markdown(result: ProfileResult, fig_names: dict[str, str]) -> str:
              f"Fit: SSE {fit.sse:.6g} N², N = {fit.n_points}, N_eff = {_f(fit.n_eff, '.1f')}; "
              f"deviance D = N_eff ln(SSE/SSE_min), interval where D < {bound:.4g} "
              f"({result.level_text}). identifiable: D crosses the bound on both sides; "
-             "one-sided: on one; flat: on neither within the bounds.", "",
-             "| parameter | estimate | 95 % interval | class | walk ended (low, high) |",
-             "|---|---|---|---|---|"]
+             "one-sided: on one; flat: on neither within the bounds. The standard error is "
+             "the Wald one on the same likelihood (× sqrt(N/N_eff); the naive one counts "
+             "every residual as independent).", "",
+             "| parameter | estimate | std. error | naive std. error | 95 % interval | class | "
+             "walk ended (low, high) |",
+             "|---|---|---|---|---|---|---|"]
     for r in result.interval_rows():
         lines.append(f"| {r['parameter']} | {_f(r['estimate'], '.5g')} | "
+                     f"{_f(r['stderr'], '.3g')} | {_f(r['stderr_naive'], '.3g')} | "
                      f"[{_f(r['lower_95'], '.5g')}, {_f(r['upper_95'], '.5g')}] | {r['kind']} | "
                      f"{r['lower_end']}, {r['upper_end']} |")
     lower = [n for n, p in result.profiles.items() if p.lower_sse_found]

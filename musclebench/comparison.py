@@ -245,7 +245,7 @@ class Ranking:
     def verdict(self) -> Verdict:
         """Which sub-model of each role the data favour (:mod:`musclebench.verdict`)."""
         return verdict(self.rows, self.cv.rows() if self.cv is not None else None,
-                       self.bootstrap)
+                       self.bootstrap, agree=min(AGREE, self.settings.max_starts))
 
     def to_dict(self) -> dict[str, Any]:
         return {

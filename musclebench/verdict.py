@@ -6,8 +6,10 @@ per sub-model: the weight of the evidence that the sub-model belongs to the best
 autocorrelated residuals (``weight_eff``, docs/fitting.md; the naive ones, said so, where no
 effective sample size is known); the naive sums are given beside them. Each role's sums rest on
 the best fit of each of its sub-models (:func:`relied_on`); one whose best SSE fewer than
-``AGREE`` converged starts reached is named, since more starts may still lower it. A role is *decided* when one sub-model holds at least ``DECIDED`` of the summed weight;
-otherwise the verdict says that the data cannot decide, and between which.
+``AGREE`` converged starts reached (or all of its starts, when the run allowed fewer) is named,
+since more starts may still lower it. A role is *decided* when one sub-model holds at least
+``DECIDED`` of the summed weight; otherwise the verdict says that the data cannot decide, and
+between which.
 """
 from __future__ import annotations
 
@@ -63,6 +65,7 @@ class RoleVerdict:
     #: their best SSE: (sub-model, combination, "converged/starts")
     unconverged: list[tuple[str, str, str]] = field(default_factory=list)
     basis: str = "corrected"  # "naive": no effective sample size, the naive weights
+    agree: int = AGREE  # converged starts at the best that count as converged surely
 
     def sentence(self) -> str:
         return self._decision() + self._convergence()
@@ -71,9 +74,9 @@ class RoleVerdict:
         if not self.unconverged:
             return ""
         fits = ", ".join(f"{c} for {s} ({n} converged starts)" for s, c, n in self.unconverged)
-        return (f"; not converged as surely as the verdict needs ({AGREE} converged starts "
-                f"at the best SSE): {fits}, whose optimum more starts (--max-starts) may "
-                "still lower")
+        return (f"; not converged as surely as the verdict needs ({self.agree} converged "
+                f"starts at the best SSE): {fits}, whose optimum more starts (--max-starts) "
+                "may still lower")
 
     def _decision(self) -> str:
         w = self.weights[self.favoured]
@@ -108,6 +111,7 @@ class Verdict:
     cv_best: Optional[str] = None     # the combination cross-validation ranks first
     cv_agrees: dict[str, bool] = field(default_factory=dict)  # role -> CV best has favoured
     replicates: int = 0               # bootstrap replicates (0: not run)
+    agree: int = AGREE                # converged starts at the best a relied-on fit needs
 
     def sentences(self) -> list[str]:
         out = [r.sentence() for r in self.roles]
@@ -138,7 +142,7 @@ class Verdict:
             "basis": ("summed Akaike weights of AIC_eff (residual autocorrelation corrected)"
                       if math.isfinite(self.n_eff) or not self.roles else
                       "summed Akaike weights of the naive AIC (no effective sample size)"),
-            "agree": AGREE,
+            "agree": self.agree,
             "decided_at": DECIDED,
             "n_eff": self.n_eff if math.isfinite(self.n_eff) else None,
             "n": self.n,
@@ -155,17 +159,20 @@ class Verdict:
 
 
 def verdict(rows: Sequence[dict[str, Any]],
-            cv_rows: Optional[Sequence[dict[str, Any]]] = None, boot: Any = None) -> Verdict:
+            cv_rows: Optional[Sequence[dict[str, Any]]] = None, boot: Any = None,
+            agree: int = AGREE) -> Verdict:
     """The verdict of ranking rows (:func:`musclebench.comparison.rank_rows`), with the rows of
     a cross-validation (:meth:`musclebench.crossval.CVResult.rows`) and a bootstrap
     (:class:`musclebench.bootstrap.BootstrapResult`) if they were run. With a bootstrap a role
     is decided only if its favoured sub-model also wins at least ``DECIDED`` of the
-    replicates."""
+    replicates. ``agree``: the converged starts at its best SSE below which a fit the verdict
+    rests on is named (``AGREE``; a comparison whose budget ``max_starts`` is smaller passes
+    that, the most it could reach)."""
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         return Verdict()
     out = Verdict(n_eff=ok[0]["n_eff"] if ok[0]["n_eff"] is not None else math.nan,
-                  n=int(ok[0]["n"]))
+                  n=int(ok[0]["n"]), agree=int(agree))
     corrected = math.isfinite(out.n_eff)  # rank_rows: every row has N_eff, or none has
     key = "weight_eff" if corrected else "akaike_weight"
     relied = relied_on(ok)
@@ -177,12 +184,12 @@ def verdict(rows: Sequence[dict[str, Any]],
             naive[r[role]] = naive.get(r[role], 0.0) + float(r["akaike_weight"])
         favoured = max(sorted(w), key=lambda n: w[n])
         rv = RoleVerdict(role, w, naive, favoured, w[favoured] >= DECIDED,
-                         basis="corrected" if corrected else "naive")
+                         basis="corrected" if corrected else "naive", agree=int(agree))
         if len(w) > 1:
             for r in ok:
                 if f"{role} {r[role]}" in relied.get(r["combination"], ()):
                     conv = _converged(r)
-                    if conv is not None and conv[0] < AGREE:
+                    if conv is not None and conv[0] < agree:
                         rv.unconverged.append((r[role], r["combination"],
                                                f"{conv[0]}/{conv[1]}"))
         if boot is not None and boot.n:

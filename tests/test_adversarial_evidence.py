@@ -354,12 +354,18 @@ def test_the_verdict_names_a_fit_it_rests_on_that_is_not_converged(adaptive_data
     names = {c for _, c, _ in act.unconverged}
     assert {row["combination"] for row in r.rows if row["activation"] == "zajac"} & names
     text = act.sentence()
-    assert "not converged as surely as the verdict needs (3 converged starts at the best SSE)" \
+    # 2 starts allowed: all of them must agree
+    assert "not converged as surely as the verdict needs (2 converged starts at the best SSE)" \
         in text and "(0/2 converged starts)" in text
     d = r.verdict().to_dict()["roles"]["activation"]["unconverged"]
     assert {u["combination"] for u in d} == names
-    # hand-made rows: a converged loser is not named
+    # hand-made rows: converged fits are not named; the default need is AGREE = 3
     rows = rank_rows(list(r.results.values()))
     for row in rows:
         row["converged_at_best"] = "3/4"
     assert all(not x.unconverged for x in verdict(rows).roles)
+    zajac = [row for row in rows if row["activation"] == "zajac"]
+    zajac[0]["converged_at_best"] = "2/4"  # the best Zajac fit: the activation sums rest on it
+    zajac[1]["converged_at_best"] = "0/4"  # the worse one: nothing rests on it alone
+    act = next(x for x in verdict(rows).roles if x.role == "activation")
+    assert act.unconverged == [("zajac", zajac[0]["combination"], "2/4")]

@@ -276,7 +276,7 @@ def ranking_figure(rows: Sequence[dict], criterion: str = "aic_eff"):
     ok = [r for r in rows if r["status"] == "ok"]
     names = [r["combination"] for r in ok]
     corrected = criterion == "aic_eff" and all(r.get("delta_aic_eff") is not None for r in ok)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(PAGE_WIDTH, 0.16 * max(len(ok), 3) + 1.1),
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(PAGE_WIDTH, 0.16 * max(len(ok), 3) + 1.0),
                                  sharey=True)
     y = np.arange(len(ok))
     delta, weight = ("delta_aic_eff", "weight_eff") if corrected else \
@@ -295,11 +295,8 @@ def ranking_figure(rows: Sequence[dict], criterion: str = "aic_eff"):
     a1.invert_yaxis()
     a2.set_xlabel("weight_eff" if corrected else "Akaike weight (naive)")
     a2.set_xlim(0, 1)
-    for ax in (a1, a2):
-        ax.legend(loc="lower right", fontsize=6)
-    fig.suptitle("Ranked by " + ("AIC_eff (corrected for autocorrelated residuals)"
-                                 if corrected else "the naive AIC (no N_eff)"), x=0.01,
-                 ha="left")
+    for ax in (a1, a2):  # above the panels, clear of the bars
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
     fig.tight_layout()
     return fig
 

@@ -152,7 +152,7 @@ class ForwardModel:
         return out
 
     def _switch_names(self, i: int) -> str:
-        """The free switching times of trial ``i``, or "nominal" (for an error message)."""
+        """The free switching times of trial ``i``, or "nominal times" (for an error message)."""
         names = [p.name for p in self.free[self.n_model:] if p.trial in (None, i)]
         return ", ".join(names) or "nominal times"
 

@@ -63,10 +63,11 @@ STOPS = ("converged", "abandoned", "budget", "failed")
 #: restarts ran out stops at ``budget`` whatever its last run's test.
 CRITERIA = ("gtol", "ftol", "xtol", "ftol+xtol", "budget", "none")
 #: At a bound (:func:`bound_hits`): a fitted value within ``BOUND_NEAR`` of its bound range
-#: from a bound is a candidate, and it is *at* the bound when the Gauss–Newton step from the
-#: optimum (the minimum of the local quadratic model of the SSE, the parameters already found at
-#: a bound held there) lies on or beyond that bound: the SSE still falls towards the bound, so
-#: the optimum is held by it (a positive KKT multiplier). lmfit's bounded parametrisation
+#: from a bound is a candidate, and it is *at* the bound when the local quadratic model of the
+#: SSE at the optimum has its minimum on or beyond that bound — along the parameter alone (the
+#: others held: the SSE still falls across the bound) or with the others re-optimised (the
+#: Gauss–Newton step, the parameters already found at a bound held there): the bound, not the
+#: data, holds the value (a positive KKT multiplier). lmfit's bounded parametrisation
 #: approaches a bound only asymptotically, so an optimum beyond the bound ends a little inside
 #: it, at a distance that depends on where the run happened to stop (B_rel0 = 19.9985 and
 #: 19.9893 of [0.05, 20] on the measured piglet curves, 7.5e-5 and 5.4e-4 of the range): no
@@ -597,14 +598,15 @@ def bound_hits(problem: FitProblem, x: np.ndarray, r: Optional[np.ndarray] = Non
     ``{name: "lower" | "upper"}``.
 
     One rule for every fit (``BOUND_NEAR``): a value within ``BOUND_NEAR`` of its bound range
-    from a bound is at that bound when the Gauss–Newton step δ = −(JᵀJ)⁺ Jᵀr from x takes it
-    to or beyond the bound, i.e. the local quadratic model of the SSE, with the others free,
-    has its minimum outside the box: the SSE's reduced gradient points out of the bound (the
-    KKT condition of an active bound). A parameter found at a bound is then held there and
-    the step recomputed for the others, until no more are found. An optimum just inside a
-    bound has δ ≈ 0 and is not at it, however close. ``r`` and ``J`` are the residuals and
-    their Jacobian at x (computed if not given); if the residuals cannot be computed, a value
-    within ``BOUND_RTOL`` of its range from a bound is at it.
+    from a bound is at that bound when the local quadratic model of the SSE puts the minimum on
+    or beyond the bound — along the parameter alone, x_j − (J_jᵀr)/(J_jᵀJ_j) (the others held:
+    the SSE's gradient points out of the box and its minimum lies outside), or with the others
+    free, the Gauss–Newton step δ = −(JᵀJ)⁺ Jᵀr (the KKT condition of an active bound; a
+    parameter it finds at a bound is held there and the step recomputed for the others, until
+    no more are found). Either test suffices. An optimum just inside a bound has both steps ≈ 0 and is
+    not at it, however close. ``r`` and ``J`` are the residuals and their Jacobian at x
+    (computed if not given); if the residuals cannot be computed, a value within ``BOUND_RTOL``
+    of its range from a bound is at it.
     """
     lo, hi = problem.lower, problem.upper
     near: dict[int, str] = {}
@@ -624,8 +626,17 @@ def bound_hits(problem: FitProblem, x: np.ndarray, r: Optional[np.ndarray] = Non
         J = problem.jacobian(x, r)
     if not np.all(np.isfinite(J)):
         return _close_to_bound(problem, x, near)
+
+    def beyond(j: int, step: float) -> bool:
+        return x[j] + step <= lo[j] if near[j] == "lower" else x[j] + step >= hi[j]
+
+    alone: dict[int, str] = {}
+    for j in near:  # along the parameter alone, the others held
+        curvature = float(J[:, j] @ J[:, j])
+        if curvature > 0 and beyond(j, -float(J[:, j] @ r) / curvature):
+            alone[j] = near[j]
     held: dict[int, str] = {}
-    while True:
+    while True:  # with the others re-optimised
         free = [j for j in range(x.size) if j not in held]
         step = np.zeros(x.size)
         if free:
@@ -634,11 +645,11 @@ def bound_hits(problem: FitProblem, x: np.ndarray, r: Optional[np.ndarray] = Non
             norms[norms == 0] = 1.0
             d, *_ = np.linalg.lstsq(Jf / norms, -r, rcond=1e-12)
             step[free] = d / norms
-        found = {j: side for j, side in near.items() if j not in held and (
-            x[j] + step[j] <= lo[j] if side == "lower" else x[j] + step[j] >= hi[j])}
+        found = {j: side for j, side in near.items() if j not in held and beyond(j, step[j])}
         if not found:
             break
         held.update(found)
+    held.update(alone)
     return {problem.names[j]: side for j, side in sorted(held.items())}
 
 

@@ -168,10 +168,11 @@ def extend_combination(dataset, combination: Combination, settings: CompareSetti
 
 
 #: The rules of a fit that its saved file was made by, beyond the settings: the switching-time
-#: windows (truncated at the midpoint of the stimulation), the test of a bound (Gauss–Newton
-#: step, ``BOUND_NEAR``) and the standard errors (naive and scaled by N_eff). Part of every
-#: fingerprint, so that a fit saved under other rules is refitted, not reused.
-FIT_RULES = "windows:midpoint/1;bounds:gauss-newton/1;stderr:n_eff/1"
+#: windows (truncated at the midpoint of the stimulation), the test of a bound (the quadratic
+#: model's minimum on or beyond it, ``BOUND_NEAR``) and the standard errors (naive and scaled by
+#: N_eff). Part of every fingerprint, so that a fit saved under other rules is refitted, not
+#: reused.
+FIT_RULES = "windows:midpoint/1;bounds:quadratic-model/1;stderr:n_eff/1"
 
 
 def fit_fingerprint(dataset_hash: str, comb: Combination, settings: CompareSettings) -> str:

@@ -192,7 +192,7 @@ def check_fit_setup(dataset, combos: Sequence[Combination], fit: Optional[Sequen
 
         setups = [TrialSetup(t.id, t.l_mtc, t.time, dataset.trial_protocol(t.id))
                   for t in dataset.trials]
-        switching_parameters(setups, "shared", (0.0, 0.0))  # raises if protocols differ
+        switching_parameters(setups, "shared", window)  # raises if protocols differ
     bounds = dict(bounds or {})
     switch = [n for n in bounds if n.startswith("switch.")]
     if switch:

@@ -18,8 +18,8 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .errors import (  # noqa: E402
-    DatasetError, FitError, IllPosedStateError, MusclebenchError, ParameterError, PluginError,
-    ProtocolError, SimulationError,
+    DatasetError, FitError, IllPosedStateError, LawRaisedError, MusclebenchError, ParameterError,
+    PluginError, ProtocolError, SimulationError,
 )
 from .hookspecs import hookimpl  # noqa: E402
 from .model.roles import ActivationModel, EccentricBranch, SeriesElement  # noqa: E402
@@ -28,7 +28,8 @@ from .parameters import ParameterSet, param  # noqa: E402
 __all__ = [
     "__version__", "hookimpl", "param", "ParameterSet", "ActivationModel", "EccentricBranch",
     "SeriesElement", "MusclebenchError", "ParameterError", "ProtocolError", "PluginError",
-    "DatasetError", "SimulationError", "IllPosedStateError", "FitError",
+    "DatasetError", "SimulationError", "IllPosedStateError", "LawRaisedError",
+    "FitError",
     "get_registry", "build_registry", "combinations", "combination", "Combination",
     "ModelParameters", "Protocol", "simulate_ice", "ICEResult", "load_dataset", "Dataset",
     "Trial", "compare", "Ranking", "FitProblem", "profile", "recover",

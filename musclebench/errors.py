@@ -59,6 +59,14 @@ class SimulationError(MusclebenchError):
     infeasible: bool = False
 
 
+class LawRaisedError(SimulationError):
+    """Sub-model law code raised an exception (compiled or not): a bug of the plugin, not an
+    infeasible parameter value. A fit that meets one fails with its message (it is neither a
+    penalty nor a zero derivative), and so does its combination in a comparison."""
+
+    infeasible = False
+
+
 class IllPosedStateError(SimulationError):
     """No finite CE velocity balances the forces (docs/model.md §5, undamped case).
 

@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import FitError, MusclebenchError
+from .errors import FitError, LawRaisedError, MusclebenchError
 from .kernel import status as st
 from .kernel.compose import kernel_for
 from .model.combination import Combination, ModelParameters
@@ -200,8 +200,13 @@ class ForwardModel:
             one-sided, forward unless that leaves the upper bound.
         strict
             Raise the simulation error of a trial that cannot be simulated at a step. By
-            default its part of the column stays zero (in a fit: the step left the feasible
-            region).
+            default a step that cannot be simulated (no force equilibrium, the step budget, a
+            law's invalid value there) is replaced by the step on the other side of x (a
+            one-sided difference): a zero column would claim the parameter has no effect, and a
+            fit would stop there. If that step fails too (or leaves the bounds), the trial's
+            part of the column is zero when every failure is infeasible (x is on the edge of
+            the feasible region), else the error is raised. A law's exception
+            (:class:`~musclebench.errors.LawRaisedError`) is always raised.
         """
         J = np.zeros((int(self.offsets[-1]), x.size))
         lo, hi = self.lower, self.upper
@@ -223,15 +228,42 @@ class ForwardModel:
             trials = range(len(self.trials)) if par.trial is None else (par.trial,)
             ends = [self._forces_at(x, j, v, trials, f0, strict) for v in points]
             for i in trials:
-                if i in ends[0] and i in ends[1]:
-                    sl = slice(self.offsets[i], self.offsets[i + 1])
-                    J[sl, j] = (ends[1][i] - ends[0][i]) / (points[1] - points[0])
+                sl = slice(self.offsets[i], self.offsets[i + 1])
+                J[sl, j] = self._quotient(x, j, i, points, [e[i] for e in ends], f0)
         return J
 
+    def _quotient(self, x: np.ndarray, j: int, i: int, points, got, f0) -> np.ndarray:
+        """The difference quotient of trial i for entry j from the forces at ``points`` (an
+        array, or the error of a step that cannot be simulated), see :meth:`jacobian`."""
+        if all(isinstance(g, np.ndarray) for g in got):
+            return (got[1] - got[0]) / (points[1] - points[0])
+        xj = x[j]
+        errors = [g for g in got if not isinstance(g, np.ndarray)]
+        ok = [(v, g) for v, g in zip(points, got) if isinstance(g, np.ndarray) and v != xj]
+        if ok:  # central: the end that could be simulated, against x
+            v, g = ok[0]
+            return (g - f0[i]) / (v - xj)
+        if any(v == xj for v in points):  # one-sided: the step the other way
+            other = 2.0 * xj - next(v for v in points if v != xj)
+            if self.lower[j] <= other <= self.upper[j] and other != xj:
+                g = self._forces_at(x, j, other, (i,), f0, strict=False)[i]
+                if isinstance(g, np.ndarray):
+                    return (f0[i] - g) / (xj - other)
+                errors.append(g)
+        # Both sides fail. On the edge of the feasible region (every error infeasible: e.g. a
+        # step budget that x itself only just meets) there is no derivative to take: this
+        # trial's part of the column stays zero, as the optimiser cannot go there anyway.
+        # Anything else (a law's invalid value) is the law's failure.
+        for err in errors:
+            if not getattr(err, "infeasible", False):
+                raise err
+        return np.zeros_like(f0[i])
+
     def _forces_at(self, x: np.ndarray, j: int, v: float, trials, f0, strict: bool
-                   ) -> dict[int, np.ndarray]:
-        """Forces of ``trials`` with entry j of x set to v (f0 where v is x[j]); a trial that
-        cannot be simulated is left out, or raises with ``strict``."""
+                   ) -> dict[int, "np.ndarray | MusclebenchError"]:
+        """Forces of ``trials`` with entry j of x set to v (f0 where v is x[j]); the error of a
+        trial that cannot be simulated there instead, unless ``strict`` (a law's exception is
+        raised)."""
         if v == x[j]:
             return {i: f0[i] for i in trials}
         xp = x.copy()
@@ -242,9 +274,10 @@ class ForwardModel:
         for i in trials:
             try:
                 out[i] = self.trial_forces(xp, i, p, prots[i])
-            except MusclebenchError:
-                if strict:
+            except MusclebenchError as exc:
+                if strict or isinstance(exc, LawRaisedError):
                     raise
+                out[i] = exc
         return out
 
 

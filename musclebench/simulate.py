@@ -13,9 +13,11 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
-from .errors import IllPosedStateError, ProtocolError, SimulationError
+from .errors import IllPosedStateError, LawRaisedError, ProtocolError, SimulationError
+from .kernel import guard
 from .kernel import status as st
 from .kernel.compose import kernel_for
+from .model.roles import ROLES
 from .model.combination import Combination, ModelParameters
 from .protocol import Protocol
 
@@ -122,6 +124,9 @@ def simulate_ice(
     ------
     IllPosedStateError
         No finite CE velocity balances the forces (undamped beyond the eccentric asymptote).
+    LawRaisedError
+        A law raised an exception (compiled or not: the message names the sub-model, its law
+        and the exception, as the uncompiled path reports it).
     SimulationError
         Any other failure, including a law that returned NaN, an infinite or a negative force
         (the message names the sub-model, its law and the value).
@@ -135,7 +140,7 @@ def simulate_ice(
     t = _check_times(protocol.times(dt) if times is None else times, protocol)
     kernel = kernel_for(combination, compiled=backend != "python")
     p = np.array(params.vector)  # writable: the kernel's signature is for writable arrays
-    slack = float(kernel.laws["see_slack_length"](params.series))
+    slack = float(call_law(combination, kernel, "see_slack_length", params.series))
     if l_mtc <= slack:
         raise ProtocolError(
             f"l_MTC = {l_mtc} m is not longer than the SEE slack length {slack} m: "
@@ -156,28 +161,94 @@ def simulate_ice(
 def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
                protocol: Protocol, times: np.ndarray, rtol: float, max_steps: int,
                out: np.ndarray, info: np.ndarray) -> int:
-    """One call into a composed kernel; an exception raised by law code becomes a
-    :class:`SimulationError` naming the combination."""
+    """One call into a composed kernel; its status (:mod:`musclebench.kernel.status`).
+
+    Raises
+    ------
+    LawRaisedError
+        Law code raised. Uncompiled, the exception reaches us directly; compiled, numba cannot
+        propagate it (the callback returns LAW_RAISED and :mod:`~musclebench.kernel.guard`
+        records it), so the same ICE is run again uncompiled, and its outcome (this exception
+        with Python's message, or the status error the uncompiled laws give) is what is
+        reported: both backends give the same message. A stop signal (Ctrl-C) is re-raised.
+    """
+    seen = guard.signals_seen()
+    if not kernel.compiled:
+        try:
+            return int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
+                                       times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+        except BaseException as exc:  # noqa: BLE001 - law code (SystemExit included)
+            if guard.is_stop(exc, seen):
+                raise
+            raise law_raised_error(combination, kernel, exc) from None
+    escaped = guard.enter()
     try:
         status = int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
                                      times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
-    except Exception as exc:  # noqa: BLE001 - plugin law code raised (uncompiled path)
-        raise SimulationError(
-            f"{combination.name}: sub-model law code raised {type(exc).__name__}: {exc}"
-        ) from None
-    if status == st.LAW_RAISED:
-        if kernel.raised is None:
-            # compiled code cannot carry the exception out: rerun the same ICE uncompiled once
-            # to report what the law raised
-            py = kernel_for(combination, compiled=False)
-            try:
-                py.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end, times,
-                            rtol, ATOL_L, ATOL_X, max_steps, np.empty_like(out), info.copy())
-                kernel.raised = "an exception (not reproduced by the uncompiled laws)"
-            except Exception as exc:  # noqa: BLE001
-                kernel.raised = f"{type(exc).__name__}: {exc}"
-        raise SimulationError(f"{combination.name}: sub-model law code raised {kernel.raised}")
+    finally:
+        guard.leave()
+    if status == st.LAW_RAISED or escaped:
+        raise _raised_compiled(combination, p, l_mtc, protocol, times, rtol, max_steps, out,
+                               info, escaped)
     return status
+
+
+def _raised_compiled(combination, p, l_mtc, protocol, times, rtol, max_steps, out, info,
+                     escaped) -> SimulationError:
+    """The error of an ICE whose compiled kernel reported an exception: the outcome of the
+    same ICE uncompiled (rerun once for each such failure; a fit stops at the first)."""
+    py = kernel_for(combination, compiled=False)
+    rinfo = np.zeros_like(info)
+    try:
+        status = run_kernel(py, combination, p, l_mtc, protocol, times, rtol, max_steps,
+                            np.empty_like(out), rinfo)
+    except SimulationError as exc:
+        return exc
+    if status != st.OK:
+        info[:] = rinfo
+        return status_error(combination, py, status, rinfo, l_mtc, max_steps)
+    what = (f"{type(escaped[0]).__name__}: {escaped[0]}" if escaped else "an exception")
+    return LawRaisedError(
+        f"{combination.name}: sub-model law code raised {what} in the compiled kernel, which "
+        f"the uncompiled laws do not raise at the same parameter values and l_MTC = {l_mtc} m "
+        "(numba's arithmetic differs from Python's there); run it with backend='python' to "
+        "debug")
+
+
+def law_raised_error(comb: Combination, kernel, exc: BaseException) -> LawRaisedError:
+    """The error for an exception ``exc`` raised by law code (uncompiled), naming the
+    sub-model and the law it came from (the innermost law in its traceback)."""
+    what = type(exc).__name__ + (f": {exc}" if str(exc) else "")
+    if isinstance(exc, SystemExit):
+        what = f"SystemExit (sys.exit({exc.code!r}))"
+    codes = {id(getattr(f, "__code__", None)): k for k, f in kernel.laws.items()}
+    law = None
+    tb = exc.__traceback__
+    while tb is not None:
+        law = codes.get(id(tb.tb_frame.f_code), law)
+        tb = tb.tb_next
+    msg = f"{comb.name}: sub-model law code raised {what}"
+    if law is not None:
+        f = kernel.laws[law]
+        role = _ROLE_OF_LAW.get(law, "core")
+        if role in ROLES:
+            msg += (f" in {role} sub-model {comb.submodel(role).name!r}: its law "
+                    f"{f.__qualname__} (module {f.__module__})")
+        else:
+            msg += f" in the core law {f.__module__}.{f.__qualname__}"
+    return LawRaisedError(msg)
+
+
+def call_law(comb: Combination, kernel, law: str, *args):
+    """A law of ``kernel`` called directly in Python; its exceptions as for
+    :func:`run_kernel`."""
+    seen = guard.signals_seen()
+    try:
+        return kernel.laws[law](*args)
+    except BaseException as exc:  # noqa: BLE001 - law code (SystemExit included)
+        if guard.is_stop(exc, seen):
+            raise
+        raise law_raised_error(comb, kernel, exc) from None
 
 
 #: status → (kernel law name, what was wrong with the value it returned)
@@ -234,6 +305,9 @@ def status_error(comb: Combination, kernel, status: int, info: np.ndarray, l_mtc
 _ROLE_OF = {"act_activity": "activation", "act_derivative": "activation",
             "act_initial_state": "activation", "see_force": "series",
             "ser_sde_force": "series", "ser_damping": "series"}
+#: kernel law name → role (the core laws have none)
+_ROLE_OF_LAW = {**_ROLE_OF, "ecc_force": "eccentric", "ecc_hyperbola": "eccentric",
+                "see_slack_length": "series"}
 
 
 def _bad_law(comb, kernel, role, law, what, value, where) -> str:
@@ -252,13 +326,20 @@ def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> 
     Raises
     ------
     SimulationError
-        If there is none, or a law returns an invalid value there.
+        If there is none, or a law returns an invalid value there (:class:`LawRaisedError`
+        if it raises).
     """
     kernel = kernel_for(comb, compiled=False)
     p = np.array(params.vector)
     y = np.empty(1 + kernel.n_state)
     res = np.zeros(2)
-    status = int(kernel.functions[2](float(l_mtc), p, y, res))
+    seen = guard.signals_seen()
+    try:
+        status = int(kernel.functions[2](float(l_mtc), p, y, res))
+    except BaseException as exc:  # noqa: BLE001 - law code (SystemExit included)
+        if guard.is_stop(exc, seen):
+            raise
+        raise law_raised_error(comb, kernel, exc) from None
     if status != st.OK:
         info = np.zeros(st.INFO_SIZE)
         info[st.INFO_VALUE] = res[1]

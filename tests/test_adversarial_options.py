@@ -162,7 +162,9 @@ def test_enormous_compare_warns_with_an_estimate_before_fitting(capsys, monkeypa
     import musclebench.comparison as comparison
 
     def no_fit(*a, **k):
-        raise KeyboardInterrupt  # stop where the fitting would begin
+        import signal
+
+        signal.raise_signal(signal.SIGINT)  # Ctrl-C where the fitting would begin
 
     monkeypatch.setattr(comparison, "compare", no_fit)
     code = main(["compare", PIGLET, "--starts", "1000", "--max-nfev", "5000", "--jobs", "2"])

@@ -24,6 +24,7 @@ from scipy.optimize import brentq
 
 import musclebench as mb
 from musclebench.kernel import kernel_for
+from musclebench.kernel import status as st
 from musclebench.kernel.laws import laws_of
 
 from conftest import as_tuple, compiled_law, make
@@ -290,10 +291,10 @@ def test_composed_kernel_at_states(names):
             beyond = (ft >= F_E * F_MAX * q * f_isom(l) * (1 - 1e-12)
                       or ft + hill(l, q)[0] * F_MAX <= 0)
             assert series == "undamped" and beyond, where
-            assert st_out == 1, where  # ILL_POSED
+            assert st_out == st.ILL_POSED, where
             signs.add("ill-posed")
             continue
-        assert st_out == 0, where
+        assert st_out == st.OK, where
         v = col[2]
         signs.add("eccentric" if v > 0 else "concentric")
         assert v == pytest.approx(v_ref, rel=1e-8, abs=1e-12), where
@@ -309,7 +310,7 @@ def test_composed_kernel_at_states(names):
         assert col[8] == x
         # rhs: dℓ_CE/dt = v and the activation derivative of §6, at σ = 0 and 1
         for sigma in (0.0, 1.0):
-            assert rhs.ctypes(_ptr(y), sigma, l_mtc, _ptr(pv), 0.0, _ptr(dy), _ptr(res)) == 0
+            assert rhs.ctypes(_ptr(y), sigma, l_mtc, _ptr(pv), 0.0, _ptr(dy), _ptr(res)) == st.OK
             assert dy[0] == pytest.approx(v, rel=1e-12, abs=1e-15), where
             want = hatze_dgamma(x, sigma) if act == "hatze" else zajac_dq(x, sigma)
             assert dy[1] == pytest.approx(want, rel=1e-13, abs=1e-13), (where, sigma)

@@ -5,6 +5,11 @@ Every command module defines ``register(subparsers)``, which adds its parser and
 message and exit non-zero; no traceback. ``--version`` and ``--quiet`` are added here, the
 latter to every command too (``musclebench --quiet compare ...`` and ``musclebench compare ...
 --quiet`` are the same).
+
+While a command runs, stdout carries only its output (:class:`._common.machine_output`: what
+plugin code prints goes to stderr); Ctrl-C (SIGINT) and SIGTERM end it with 130 and 143, also
+while compiled law code runs (:mod:`musclebench.kernel.guard`); ``sys.exit()`` or a
+KeyboardInterrupt raised by plugin code is an error (2) naming where it came from.
 """
 from __future__ import annotations
 
@@ -62,7 +67,36 @@ class Terminated(BaseException):
 
 
 def _on_sigterm(signum, frame):  # pragma: no cover - exercised in a subprocess test
+    _stop_signal()
     raise Terminated()
+
+
+def _on_sigint(signum, frame):  # pragma: no cover - exercised in a subprocess test
+    _stop_signal()
+    raise KeyboardInterrupt
+
+
+def _stop_signal() -> None:
+    from ..kernel import guard
+
+    guard.stop_signal_received()
+
+
+def _raised_by(tb) -> str:
+    """`` in MODULE.FUNCTION`` for the innermost frame of ``tb`` outside musclebench and the
+    standard library (plugin code), else ``""``."""
+    import sysconfig
+
+    stdlib = sysconfig.get_paths().get("stdlib", "\0")
+    where = ""
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        module = tb.tb_frame.f_globals.get("__name__", "?")
+        if not (module.split(".")[0] == "musclebench" or code.co_filename.startswith(stdlib)
+                or code.co_filename.startswith("<")):
+            where = f" in {module}.{getattr(code, 'co_qualname', code.co_name)}"
+        tb = tb.tb_next
+    return where
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
@@ -76,7 +110,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     import threading
     import warnings
 
-    from ._common import set_quiet
+    from ._common import machine_output, set_quiet
     from ._validate import check, output_lock_dir
 
     parser = build_parser()
@@ -84,9 +118,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    old_term = None
+    from ..kernel import guard
+
+    old_term = old_int = None
     if threading.current_thread() is threading.main_thread():
         old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            old_int = signal.signal(signal.SIGINT, _on_sigint)
+            guard.count_stop_signals(True)
+        guard.exit_on_signals(True)
+    seen = guard.signals_seen()
     from ..errors import DatasetWarning
 
     old_show = warnings.showwarning
@@ -102,16 +143,26 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             from ..files import OutputLock
 
             lock = OutputLock(lock_dir).acquire()
-        return int(args.func(args) or 0)
+        with machine_output():
+            return int(args.func(args) or 0)
     except MusclebenchError as exc:
         from ..files import printable
 
         msg = "\n".join(printable(line) for line in str(exc).split("\n"))
         print(f"musclebench: error: {msg}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if guard.signals_seen() == seen and old_int is not None:  # not the user's Ctrl-C
+            print(f"musclebench: error: KeyboardInterrupt raised{_raised_by(exc.__traceback__)}"
+                  " (not by Ctrl-C): plugin code must not raise it", file=sys.stderr)
+            return 2
         print("musclebench: interrupted" + _kept(args), file=sys.stderr)
         return 130
+    except SystemExit as exc:  # sys.exit() in plugin code (argparse exits before the try)
+        print(f"musclebench: error: sys.exit({exc.code!r}) called"
+              f"{_raised_by(exc.__traceback__)}: plugin code must not end the process",
+              file=sys.stderr)
+        return 2
     except Terminated:
         print("musclebench: terminated" + _kept(args), file=sys.stderr)
         return 143
@@ -132,6 +183,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         warnings.filters[:] = old_filters
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+        if old_int is not None:
+            signal.signal(signal.SIGINT, old_int)
+            guard.count_stop_signals(False)
+        guard.exit_on_signals(False)
 
 
 def _kept(args) -> str:

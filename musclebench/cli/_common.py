@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 import time
@@ -181,9 +182,65 @@ def format_table(rows: Sequence[Mapping[str, Any]], columns: Optional[Sequence[s
     return "\n".join(lines) + "\n"
 
 
+#: Where a command's machine output goes (the real stdout; see :func:`machine_output`).
+_OUTPUT = None
+
+
 def emit(text: str) -> None:
-    sys.stdout.write(text)
-    sys.stdout.flush()
+    """Write a command's output: to stdout, which :func:`machine_output` keeps for it alone."""
+    out = _OUTPUT if _OUTPUT is not None else sys.stdout
+    out.write(text)
+    out.flush()
+
+
+class machine_output:
+    """For the duration of a command, stdout carries only what :func:`emit` writes.
+
+    Anything else written to stdout goes to stderr: ``print()`` in law code (``sys.stdout`` is
+    stderr meanwhile), numba's ``print`` in compiled laws (which writes to ``sys.stdout``) and
+    writes to file descriptor 1 from C code or ``os.write`` (descriptor 1 is a copy of 2
+    meanwhile; the real stdout is kept on a descriptor of its own for :func:`emit`). A
+    ``simulate --format json`` stays valid JSON whatever a plugin prints.
+    """
+
+    def __enter__(self):
+        global _OUTPUT
+        self.stdout = sys.stdout
+        self.saved_fd = None
+        self.fd = None
+        out = sys.stdout
+        try:
+            fd, err = sys.stdout.fileno(), sys.stderr.fileno()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            saved = os.dup(fd)
+        except (AttributeError, OSError, ValueError):  # not a real file (captured, closed)
+            pass
+        else:
+            os.dup2(err, fd)
+            self.fd, self.saved_fd = fd, saved
+            out = open(saved, "w", encoding=getattr(self.stdout, "encoding", None) or "utf-8",
+                       errors=getattr(self.stdout, "errors", None) or "strict", closefd=False)
+        _OUTPUT = out
+        sys.stdout = sys.stderr
+        return self
+
+    def __exit__(self, *exc):
+        global _OUTPUT
+        out, _OUTPUT = _OUTPUT, None
+        sys.stdout = self.stdout
+        if self.saved_fd is not None:
+            try:
+                out.close()
+            except (OSError, ValueError):
+                pass
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError):
+                pass
+            os.dup2(self.saved_fd, self.fd)
+            os.close(self.saved_fd)
+        return False
 
 
 def emit_rows(rows: Sequence[Mapping[str, Any]], fmt: str, columns=None, extra: Any = None) -> None:

@@ -10,6 +10,10 @@ A start point at which the model cannot be simulated (an undamped combination be
 eccentric asymptote, say; docs/model.md §5) is not a start: it is replaced by the next point of
 a second seeded Latin hypercube, up to ``REPLACEMENT_DRAWS`` × ``starts`` replacements, and
 counted in :attr:`FitResult.n_rejected`.
+
+Sub-model law code that raises (:class:`~musclebench.errors.LawRaisedError`) is a bug of the
+plugin, not an infeasible point: wherever it happens (a start point, a step of the optimiser, a
+finite-difference step), the whole fit fails with its message.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from scipy.stats import qmc
 from threadpoolctl import threadpool_limits
 
 from .defaults import DEFAULT_MAX_NFEV, DEFAULT_STARTS
-from ..errors import MusclebenchError
+from ..errors import LawRaisedError, MusclebenchError
 from . import criteria
 from .problem import FitProblem, lmfit_name
 
@@ -290,7 +294,8 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     Returns
     -------
     FitResult
-        ``status == "failed"`` with the reason if no start gave a finite, simulable optimum.
+        ``status == "failed"`` with the reason if no start gave a finite, simulable optimum,
+        or if law code raised anywhere in the fit.
     """
     # One BLAS thread: the Jacobians are tall and thin, and threaded BLAS on top of the
     # process-level parallelism of `compare` is 10-30x slower here (see README, Performance).
@@ -305,9 +310,12 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     starts = max(1, starts)
     cseed = combination_seed(seed, comb.name)
     run = _Starts(problem, max_nfev)
-    run.run_all(list(start_points(problem, starts, cseed)), starts,
-                lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)))
-    return run.result()
+    try:
+        run.run_all(list(start_points(problem, starts, cseed)), starts,
+                    lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)))
+        return run.result()
+    except LawRaisedError as exc:
+        return run.failed(str(exc))
 
 
 def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int, seed: int,
@@ -327,16 +335,20 @@ def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int,
         run = _Starts(problem, max_nfev, previous)
         j = previous.n_extra_drawn
         target = len(run.sse) + more
-        while len(run.sse) < target and j < REPLACEMENT_DRAWS * (target + starts):
-            batch, pos = 1 + j // starts, j % starts
-            pts = _sample(problem, starts, (cseed + 104729 * batch) % (2**32),
-                          2.0 ** (batch + 1), include_preset=False)
-            out = run.begin(pts[pos])
-            if isinstance(out, _Run):  # one at a time, so that the steps do not matter
-                run.finish(out)
-            j += 1
-        run.extra_drawn = j
-        return run.result()
+        try:
+            while len(run.sse) < target and j < REPLACEMENT_DRAWS * (target + starts):
+                batch, pos = 1 + j // starts, j % starts
+                pts = _sample(problem, starts, (cseed + 104729 * batch) % (2**32),
+                              2.0 ** (batch + 1), include_preset=False)
+                out = run.begin(pts[pos])
+                if isinstance(out, _Run):  # one at a time, so that the steps do not matter
+                    run.finish(out)
+                j += 1
+            run.extra_drawn = j
+            return run.result()
+        except LawRaisedError as exc:
+            run.extra_drawn = j
+            return run.failed(str(exc))
 
 
 @dataclass
@@ -387,6 +399,8 @@ class _Starts:
         obj = _Objective(problem)
         try:
             r0 = problem.residuals(x)
+        except LawRaisedError:
+            raise  # the whole fit fails
         except MusclebenchError as exc:
             self.reasons.append(str(exc))
             if not getattr(exc, "infeasible", False):  # a law's invalid value or exception
@@ -417,6 +431,8 @@ class _Starts:
             r, err = obj.at(xn)
             if err:
                 raise MusclebenchError(err)
+        except LawRaisedError:
+            raise  # the whole fit fails
         except (MusclebenchError, ValueError, np.linalg.LinAlgError) as exc:
             # the start keeps the previous run's end point, which can be simulated
             self.reasons.append(str(exc))
@@ -477,15 +493,23 @@ class _Starts:
         self.criteria.append(criterion)
         return stop
 
+    def _common(self) -> dict[str, Any]:
+        problem, prev = self.problem, self.previous
+        seconds = time.perf_counter() - self.t0 + (prev.seconds if prev is not None else 0.0)
+        return dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
+                    n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
+                    start_stops=self.stops, start_criteria=self.criteria, nfev=self.nfev,
+                    seconds=seconds, n_extra_drawn=self.extra_drawn)
+
+    def failed(self, message: str) -> FitResult:
+        """The fit failed as a whole (law code raised): no result, whatever the starts found."""
+        comb = self.problem.combination
+        return FitResult(comb.name, comb.key, "failed", message=message, **self._common())
+
     def result(self) -> FitResult:
         problem, comb = self.problem, self.problem.combination
         prev = self.previous
-        seconds = time.perf_counter() - self.t0 + (prev.seconds if prev is not None else 0.0)
-        common = dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
-                      n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
-                      start_stops=self.stops, start_criteria=self.criteria, nfev=self.nfev,
-                      seconds=seconds,
-                      n_extra_drawn=self.extra_drawn)
+        common = self._common()
         if self.best is None and (prev is None or not prev.ok):
             reason = self.reasons[0] if self.reasons else "no start could be simulated"
             if not self.sse and self.rejected > 1:
@@ -584,7 +608,12 @@ def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Opti
     dof = problem.n_points - len(names)
     if not inner or dof <= 0 or err:
         return stderr, correlated
-    J = problem.jacobian(x, r0)[:, inner]
+    try:
+        J = problem.jacobian(x, r0)[:, inner]
+    except MusclebenchError as exc:  # a law's exception fails the fit; else no standard errors
+        if isinstance(exc, LawRaisedError):
+            raise
+        return stderr, correlated
     scale = np.sqrt(np.sum(J * J, axis=0))
     if not np.all(scale > 0):
         return stderr, correlated

@@ -24,7 +24,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ..errors import FitError, MusclebenchError, ParameterError
+from ..errors import FitError, LawRaisedError, MusclebenchError, ParameterError
 from ..forward import FreeParameter, ForwardModel, TrialSetup, model_free, switching_parameters
 from ..model.combination import Combination, ModelParameters
 from .defaults import DEFAULT_WINDOW
@@ -245,9 +245,17 @@ class FitProblem:
         return np.concatenate([w * (f - d) for w, f, d in zip(self.sqrt_w, forces, self.data)])
 
     def safe_residuals(self, x: np.ndarray) -> tuple[np.ndarray, Optional[str]]:
-        """Residuals, or a large constant penalty and the reason if the model fails at ``x``."""
+        """Residuals, or a large constant penalty and the reason if the model fails at ``x``.
+
+        Raises
+        ------
+        LawRaisedError
+            Law code raised: a bug of the plugin, never a penalty.
+        """
         try:
             return self.residuals(x), None
+        except LawRaisedError:
+            raise
         except MusclebenchError as exc:
             return self.penalty(), str(exc)
 

@@ -5,8 +5,25 @@
 - :mod:`~musclebench.kernel.equilibrium` and :mod:`~musclebench.kernel.integrator` are the
   template source every kernel is made of (CE velocity from the force equilibrium; explicit and
   stiff integration, dense output, output assembly); they name no sub-model;
-- :mod:`~musclebench.kernel.status` holds the status codes.
+- :mod:`~musclebench.kernel.status` holds the status codes;
+- :mod:`~musclebench.kernel.guard` recovers a law's exception from compiled code and stops it on
+  Ctrl-C; :mod:`~musclebench.kernel.cache` says where compiled code is kept.
+
+The names below are imported on first use, so that the command line can use the light modules
+(``guard``, ``status``) without loading numba.
 """
-from .compose import CombinationKernel, KernelCompileWarning, cache_dir, kernel_for
+from __future__ import annotations
 
 __all__ = ["CombinationKernel", "KernelCompileWarning", "cache_dir", "kernel_for"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from . import compose
+
+        return getattr(compose, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -8,25 +8,31 @@ the three sub-models and of the core are bound into its namespace under fixed na
 function is compiled with numba in nopython mode — built-in and third-party laws alike. Its
 four interface functions enter the integrator (:mod:`~musclebench.kernel.integrator`,
 compiled once for all combinations) as first-class functions. The same source also runs
-uncompiled (``compiled=False``): the identical code, integrator included, on plain Python
-floats — a debugging aid and a cross-check, not a second implementation.
+uncompiled (``compiled=False``): the identical code, integrator included, with the laws called
+on plain Python floats (so that they compute as compiled: ``x / 0.0`` raises ZeroDivisionError
+rather than warning and returning inf as numpy's floats do) — a debugging aid and a
+cross-check, not a second implementation.
 
-Caching: the module is written to ``<cache>/kernels/mbk_<hash>.py`` and numba caches its
-machine code beside it. The hash covers the glue and template source, every law's fingerprint
-(:func:`musclebench.kernel.laws.fingerprint`), the plugins' distribution versions and the
-musclebench, numba and Python versions, so editing a law yields a new kernel and stale code is
-never reused. ``<cache>`` is ``$MUSCLEBENCH_CACHE_DIR`` if set, else
-``$XDG_CACHE_HOME/musclebench`` (default ``~/.cache/musclebench``); spawned processes and Dask
-workers on the same machine share it, and a cluster shares it by pointing the variable at a
-shared directory (otherwise each worker compiles once). A law that numba cannot compile makes
-the combination run uncompiled, with one warning naming the sub-model, the function and the
-compiler's reason.
+Caching (:mod:`musclebench.kernel.cache`): the module is written to
+``<cache>/kernels/mbk_<hash>.py`` and numba caches its machine code in ``mbk_<hash>/`` beside
+it. The hash covers the glue and template source, every law's fingerprint
+(:func:`musclebench.kernel.laws.fingerprint`: its source, helpers and the values it reads), the
+plugins' distribution versions and the musclebench, numba and Python versions, so editing a law
+or a table it reads yields a new kernel and stale code is never reused (a law reading a value
+that cannot be fingerprinted is compiled anew in every process, without a disk cache). Spawned
+processes and Dask workers on the same machine share the cache directory, and a cluster shares
+it by pointing ``$MUSCLEBENCH_CACHE_DIR`` at a shared directory (otherwise each worker compiles
+once). A cache that cannot be loaded (a truncated or overwritten file) is removed and the kernel
+compiled again. A law that numba cannot compile makes the combination run uncompiled, with one
+warning naming the sub-model, the function and the compiler's reason.
 """
 from __future__ import annotations
 
+import atexit
 import hashlib
 import importlib.metadata as md
 import os
+import shutil
 import sys
 import tempfile
 import threading
@@ -38,7 +44,8 @@ from typing import Callable, Optional
 
 from ..model import elements
 from ..model.roles import ROLES
-from . import equilibrium, integrator, interface, jit, status
+from . import cache, equilibrium, integrator, interface, jit, status
+from .cache import cache_dir
 from .laws import fingerprint, jittable, laws_of
 
 #: Template modules, in the order their source is copied into a kernel.
@@ -88,16 +95,6 @@ _GROUP_TUPLES = {"ce": "CE", "activation": "ActivationP", "eccentric": "Eccentri
                  "series": "SeriesP"}
 
 
-def cache_dir() -> Path:
-    """Where generated kernels and numba's machine code are kept (see the module docstring)."""
-    env = os.environ.get("MUSCLEBENCH_CACHE_DIR")
-    if env:
-        return Path(env).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "musclebench"
-
-
 @dataclass
 class CombinationKernel:
     """The composed kernel of one combination.
@@ -130,7 +127,6 @@ class CombinationKernel:
     laws: dict
     reason: Optional[str] = None
     path: Optional[Path] = None
-    raised: Optional[str] = None  # the first exception a law raised, diagnosed uncompiled
 
     def simulate(self, p, l_mtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps,
                  out, info) -> int:
@@ -155,7 +151,7 @@ def _glue(comb, models: dict, n_state: int, has_hyperbola: bool, has_damping: bo
         name = _GROUP_TUPLES[group]
         lines.append(f"{name} = namedtuple({name!r}, {tuple(fields)!r})")
         if models[group].model_fields:
-            args = ", ".join(f"p[{offset + i}]" for i in range(len(fields)))
+            args = ", ".join(f"float(p[{offset + i}])" for i in range(len(fields)))
             offset += len(fields)
         else:
             args = "0.0"
@@ -172,7 +168,7 @@ def _glue(comb, models: dict, n_state: int, has_hyperbola: bool, has_damping: bo
         "",
         "",
         "def get_state(y):",
-        f"    return ({''.join(f'y[{i + 1}], ' for i in range(n_state))})",
+        f"    return ({''.join(f'float(y[{i + 1}]), ' for i in range(n_state))})",
         "",
         "",
         "def put_state(x, y):",
@@ -228,10 +224,12 @@ def _source_and_laws(comb):
 
     h.update(f"musclebench {__version__} numba {numba.__version__} "
              f"python {sys.version_info[:3]}".encode())
+    volatile: list[str] = []
     for kname in sorted(laws):
         f = laws[kname]
-        h.update(f"{kname}:{fingerprint(f)}:{_distribution_version(f.__module__)}".encode())
-    return src, laws, n_state, h.hexdigest()[:24]
+        h.update(f"{kname}:{fingerprint(f, volatile=volatile)}:"
+                 f"{_distribution_version(f.__module__)}".encode())
+    return src, laws, n_state, h.hexdigest()[:24], volatile
 
 
 def _module(name: str, src: str, path: str, laws: dict, carray: Callable) -> types.ModuleType:
@@ -281,11 +279,11 @@ def kernel_for(comb, compiled: bool = True) -> CombinationKernel:
 
 
 def _build(comb, compiled: bool) -> CombinationKernel:
-    src, laws, n_state, digest = _source_and_laws(comb)
+    src, laws, n_state, digest, volatile = _source_and_laws(comb)
     if not compiled:
         return _python_kernel(comb, src, laws, n_state, digest)
     try:
-        return _compiled_kernel(comb, src, laws, n_state, digest)
+        return _compiled_kernel(comb, src, laws, n_state, digest, volatile)
     except Exception as exc:  # noqa: BLE001 - any compiler failure falls back, with a warning
         reason = _diagnose(comb, laws, n_state, exc)
         if reason not in _warned:
@@ -324,45 +322,46 @@ def _uncompiled_integrator() -> types.ModuleType:
 
 
 def _compiled_integrator():
-    """The integrator compiled once, for first-class combination functions (cached on disk)."""
+    """The integrator compiled once, for first-class combination functions (cached on disk; a
+    cache that cannot be loaded is removed and the integrator compiled again)."""
     if not integrator.simulate.signatures:
-        integrator.simulate.compile(integrator.signature())
+        try:
+            integrator.simulate.compile(integrator.signature())
+        except Exception:  # noqa: BLE001 - a damaged cache: compile again, once
+            if not cache.clear(cache.module_dir(integrator.__file__)):
+                raise
+            integrator.simulate.compile(integrator.signature())
         # calls then convert each combination's dispatchers to the function type instead of
         # specialising the integrator on them
         integrator.simulate.disable_compile()
     return integrator.simulate
 
 
-def _interface(mod, compiled: bool = True) -> tuple:
-    prefix = "" if compiled else "_"
-    return tuple(getattr(mod, prefix + name) for name in ENTRY_POINTS)
+def _interface(mod) -> tuple:
+    return tuple(getattr(mod, name) for name in ENTRY_POINTS)
 
 
 def _python_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
     name = f"musclebench_kernel_py_{digest}"
     mod = _module(name, src, f"<musclebench kernel {comb.name}>", laws, jit.python_carray)
-    return CombinationKernel(comb.name, _interface(mod, False), _uncompiled_integrator().simulate,
+    return CombinationKernel(comb.name, _interface(mod), _uncompiled_integrator().simulate,
                              False, n_state, digest, laws)
 
 
-def _writable_dir() -> Path:
-    d = cache_dir() / "kernels"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-        return d
-    except OSError:
-        d = Path(tempfile.gettempdir()) / f"musclebench-{os.getuid()}" / "kernels"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
+_scratch: Optional[Path] = None
 
 
-def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
-    import numba
+def _scratch_dir() -> Path:
+    """This process's directory for kernels that must not be cached (removed at exit)."""
+    global _scratch
+    if _scratch is None:
+        _scratch = Path(tempfile.mkdtemp(prefix="musclebench-kernels-"))
+        atexit.register(shutil.rmtree, _scratch, ignore_errors=True)
+    return _scratch
 
-    d = _writable_dir()
+
+def _compiled_kernel(comb, src, laws, n_state, digest, volatile=()) -> CombinationKernel:
+    d = _scratch_dir() if volatile else cache.writable_dir("kernels")
     path = d / f"mbk_{digest}.py"
     if not path.exists():
         tmp = d / f".mbk_{digest}.{os.getpid()}.tmp"
@@ -370,8 +369,31 @@ def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
         os.replace(tmp, path)
     marker = d / f"mbk_{digest}.ok"
     if not marker.exists():
-        print(f"musclebench: compiling the ICE kernel of {comb.name} (first use; cached in "
-              f"{d})", file=sys.stderr, flush=True)
+        why = "first use" if not volatile else (
+            f"compiled in every process: {volatile[0]} cannot be fingerprinted")
+        print(f"musclebench: compiling the ICE kernel of {comb.name} ({why}; cached in {d})",
+              file=sys.stderr, flush=True)
+    try:
+        mod = _compile_module(src, laws, path, digest, cached=not volatile)
+        integrate = _compiled_integrator()
+    except Exception:  # noqa: BLE001 - a damaged cache: remove it and compile again, once
+        if not cache.clear(cache.kernel_dir(path)):
+            raise
+        mod = _compile_module(src, laws, path, digest, cached=not volatile)
+        integrate = _compiled_integrator()
+    if not marker.exists():
+        try:
+            marker.write_text(comb.name + "\n")
+        except OSError:
+            pass
+    return CombinationKernel(comb.name, _interface(mod), integrate, True, n_state, digest, laws,
+                             path=path)
+
+
+def _compile_module(src: str, laws: dict, path: Path, digest: str, cached: bool
+                    ) -> types.ModuleType:
+    import numba
+
     # The laws, the glue and the small equilibrium helpers are inlined by numba
     # (inline="always") into their callers; the functions of NOT_INLINED stay calls, because
     # inlining the whole call tree makes compilation far slower. Everything ends up in the
@@ -382,21 +404,14 @@ def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
     mod = _module(f"musclebench_kernel_{digest}", src, str(path), jitted, numba.carray)
     for fname in _own_functions(mod, str(path)):
         if fname not in ENTRY_POINTS:
-            jit = numba.njit if fname in NOT_INLINED else inline
-            setattr(mod, fname, jit(getattr(mod, fname)))
+            jit_ = numba.njit if fname in NOT_INLINED else inline
+            setattr(mod, fname, jit_(getattr(mod, fname)))
     # The interface functions become C callbacks: the integrator calls them through their
     # addresses (a dispatcher passed as a function type is resolved through Python on every
     # call, which makes an ICE about four times slower).
     for fname, sig in ENTRY_POINTS.items():
-        setattr(mod, fname, numba.cfunc(sig, cache=True)(getattr(mod, fname)))
-    integrate = _compiled_integrator()
-    if not marker.exists():
-        try:
-            marker.write_text(comb.name + "\n")
-        except OSError:
-            pass
-    return CombinationKernel(comb.name, _interface(mod), integrate, True, n_state, digest, laws,
-                             path=path)
+        setattr(mod, fname, numba.cfunc(sig, cache=cached)(getattr(mod, fname)))
+    return mod
 
 
 def _law_types(comb, n_state):

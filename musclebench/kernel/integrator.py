@@ -28,7 +28,7 @@ from numba import types as nt
 from .jit import array_ptr, njit
 from .status import (
     ILL_POSED, INFO_L, INFO_Q, INFO_RHS, INFO_SIZE, INFO_STEPS, INFO_STIFF_STEPS, INFO_T,
-    INFO_VALUE, OK, STEP_BUDGET, STEP_FAILURE,
+    INFO_VALUE, LAW_RAISED, OK, STEP_BUDGET, STEP_FAILURE,
 )
 
 _ARR = nt.float64[::1]
@@ -88,6 +88,8 @@ _NONSTIFF_RESET = 6
 
 @njit(cache=True)
 def _fail(info, status, t, y, value, activity, p):
+    """Record where the run stopped: ``t`` and ``y`` are the time and the state at which the
+    failing evaluation was made (a trial stage, not the start of its step)."""
     info[INFO_T] = t
     info[INFO_L] = y[0]
     q = math.nan
@@ -216,8 +218,8 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
             return _fail(info, STEP_FAILURE, t, y, 0.0, activity, p), j
         if not have_jac:
             st = _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info)
-            if st != OK:
-                return _fail(info, st, t, y, res[1], activity, p), j
+            if st != OK:  # at the perturbed state yt
+                return _fail(info, st, t, yt, res[1], activity, p), j
             have_jac = True
         # Newton matrix I - h (A ⊗ J) and the error-estimate matrix MU/h I - J
         for a in range(3):
@@ -257,7 +259,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
                     failed = True
                     break
                 if st != OK:
-                    return _fail(info, st, t, y, res[1], activity, p), j
+                    return _fail(info, st, t + _RC[a] * h, yt, res[1], activity, p), j
                 for i in range(ny):
                     F[a, i] = ft[i]
             if failed:
@@ -304,6 +306,8 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
                 yt[i] = y[i] + err[i]
             st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
             info[INFO_RHS] += 1
+            if st == LAW_RAISED:
+                return _fail(info, st, t + h, yt, res[1], activity, p), j
             if st == OK:
                 for i in range(ny):
                     acc = 0.0
@@ -324,7 +328,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
             rejected = True
             continue
         if st != OK:
-            return _fail(info, st, t, y, res[1], activity, p), j
+            return _fail(info, st, t + h, yn, res[1], activity, p), j
         t_new = t + h if t + h < t1 else t1
         # dense output: the collocation polynomial y + Q [x, x^2, x^3], Q = Z^T P
         for i in range(ny):
@@ -404,7 +408,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
                 failed = True
                 break
             if st != OK:
-                return _fail(info, st, t, y, bad, activity, p), j
+                return _fail(info, st, t + _C[s] * h, ystage, bad, activity, p), j
             for i in range(ny):
                 K[s, i] = k0[i]
             if s == 5:
@@ -422,7 +426,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
             if st == ILL_POSED:
                 failed = True
             elif st != OK:
-                return _fail(info, st, t, y, bad, activity, p), j
+                return _fail(info, st, t + h, yn, bad, activity, p), j
         if failed:
             if h < 1e-12:
                 return _fail(info, ILL_POSED, t, y, 0.0, activity, p), j

@@ -5,9 +5,17 @@ per combination with the fixed signatures of :mod:`musclebench.kernel.integrator
 the integrator as first-class functions. They take raw pointers (``carray`` views them as
 arrays): the state y, the parameter vector p (unpacked into the named tuples the laws read by
 ``unpack`` from the glue), and ``res``, which receives (v_CE, offending value). Each returns a
-status of :mod:`musclebench.kernel.status`. The compiled versions catch any exception a law
-raises and return LAW_RAISED (a C callback cannot propagate it); uncompiled, the ``_``-prefixed
-bodies run directly so that the exception, with its message, reaches the caller.
+status of :mod:`musclebench.kernel.status`. Values read from the arrays are passed on as
+``float(...)`` (and ``unpack`` and ``get_state`` of the glue do the same): a no-op compiled, and
+uncompiled it gives the laws Python floats rather than numpy's, so that they compute as
+compiled (``x / 0.0`` raises ZeroDivisionError instead of warning and returning inf).
+
+No ``try``/``except`` here: numba's exception handling does not catch every exception of an
+inlined law (not one raised before a branch of its caller), so the compiled functions rely on
+what a C callback does with an exception instead: it returns 0, which is
+:data:`~musclebench.kernel.status.LAW_RAISED` (``activity``: 0.0, an activity no valid state
+has), and :mod:`musclebench.kernel.guard` recovers the exception. Uncompiled, it reaches the
+caller directly.
 """
 import math
 
@@ -16,7 +24,7 @@ def _state_forces(y, lmtc, ce, pa, pe, ps, guess, res):
     """Activity, CE velocity and element forces at state y (the part ``rhs`` and ``outputs``
     share). Writes (v_CE, offending value) to ``res``; returns (status, activation state, q,
     v_CE, F_CE, F_PEE, F_SEE, F_SDE)."""
-    l = y[0]
+    l = float(y[0])
     x = get_state(y)
     if not l > 0.0:
         res[1] = l
@@ -25,13 +33,13 @@ def _state_forces(y, lmtc, ce, pa, pe, ps, guess, res):
     if not (q > 0.0 and q < math.inf):
         res[1] = q
         return BAD_ACTIVITY, x, q, 0.0, 0.0, 0.0, 0.0, 0.0
-    v, fce, fpee, fsee, fsde, st, bad = ce_velocity(l, q, lmtc, ce, pe, ps, guess)
+    v, fce, fpee, fsee, fsde, st, bad = ce_velocity(l, q, lmtc, ce, pe, ps, float(guess))
     res[0] = v
     res[1] = bad
     return st, x, q, v, fce, fpee, fsee, fsde
 
 
-def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
+def rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     """dy/dt at y. ILL_POSED for a state without force equilibrium (a trial stage there is
     rejected), BAD_* for a law's invalid value."""
     y = carray(y_ptr, N_STATE + 1)
@@ -42,7 +50,7 @@ def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     if st != OK:
         return st
     dy[0] = v
-    put_state(act_derivative(x, sigma, y[0], ce, pa), dy)
+    put_state(act_derivative(x, sigma, float(y[0]), ce, pa), dy)
     for i in range(1, N_STATE + 1):
         if not (dy[i] > -math.inf and dy[i] < math.inf):
             res[1] = dy[i]
@@ -50,7 +58,7 @@ def _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
     return OK
 
 
-def _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
+def outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
     """Every output at state y into ``col``: F_MTC, l_CE, v_CE, q, F_CE, F_PEE, F_SEE, F_SDE,
     then the activation states."""
     y = carray(y_ptr, N_STATE + 1)
@@ -73,7 +81,7 @@ def _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
     return OK
 
 
-def _initial(lmtc, p_ptr, y_ptr, res_ptr):
+def initial(lmtc, p_ptr, y_ptr, res_ptr):
     """The state at rest into y: the activation's initial state and ℓ_CE of the static
     equilibrium."""
     y = carray(y_ptr, N_STATE + 1)
@@ -102,36 +110,8 @@ def _initial(lmtc, p_ptr, y_ptr, res_ptr):
     return OK
 
 
-def _activity(y_ptr, p_ptr):
+def activity(y_ptr, p_ptr):
     """Activity q at state y."""
     y = carray(y_ptr, N_STATE + 1)
     ce, pa, pe, ps = unpack(carray(p_ptr, N_PARAMETERS))
-    return act_activity(get_state(y), y[0], ce, pa)
-
-
-def rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr):
-    try:
-        return _rhs(y_ptr, sigma, lmtc, p_ptr, guess, dy_ptr, res_ptr)
-    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
-        return LAW_RAISED
-
-
-def outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr):
-    try:
-        return _outputs(y_ptr, lmtc, p_ptr, guess, col_ptr, res_ptr)
-    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
-        return LAW_RAISED
-
-
-def initial(lmtc, p_ptr, y_ptr, res_ptr):
-    try:
-        return _initial(lmtc, p_ptr, y_ptr, res_ptr)
-    except Exception:  # noqa: BLE001 - reported as LAW_RAISED, diagnosed uncompiled
-        return LAW_RAISED
-
-
-def activity(y_ptr, p_ptr):
-    try:
-        return _activity(y_ptr, p_ptr)
-    except Exception:  # noqa: BLE001 - the state's activity is only used in messages
-        return math.nan
+    return act_activity(get_state(y), float(y[0]), ce, pa)

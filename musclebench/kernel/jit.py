@@ -4,9 +4,17 @@
 array again: the interface functions of a combination take raw pointers, so a call through
 a first-class function type passes plain values and does no reference counting (passing
 arrays costs several atomic operations per call, which doubled the time per ICE).
+
+Importing it registers musclebench's cache locator with numba
+(:func:`musclebench.kernel.cache.install_locator`) before any ``cache=True`` function of the
+package is defined, so that numba's cache of them goes to the cache directory.
 """
 from numba import carray, njit, types
 from numba.extending import intrinsic
+
+from .cache import install_locator
+
+install_locator()
 
 __all__ = ["array_ptr", "carray", "njit"]
 

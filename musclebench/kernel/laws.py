@@ -2,16 +2,21 @@
 
 A law is a ``@staticmethod`` found through the sub-model's class hierarchy, so a subclass that
 overrides a law always runs its override. The fingerprint of a law covers its own source (or
-bytecode), the values of the module-level constants it reads and, recursively, the helper
-functions it calls, so that editing any of them yields a new kernel rather than stale code.
+bytecode), the values it reads from its module, its closure and its defaults (lookup tables
+included, by value) and, recursively, the helper functions it calls, so that editing any of
+them yields a new kernel rather than stale code.
 """
 from __future__ import annotations
 
 import hashlib
 import inspect
+import enum
 import marshal
 import types
+import uuid
 from typing import Callable, Optional
+
+import numpy as np
 
 from ..errors import PluginError
 from ..model.roles import LAWS
@@ -81,9 +86,23 @@ def _plain(obj: object) -> Optional[types.FunctionType]:
     return py if isinstance(py, types.FunctionType) else None
 
 
-def fingerprint(func: Callable, _seen: Optional[set[int]] = None) -> str:
-    """A hash of everything ``func`` computes with: its source (or bytecode), its defaults, the
-    module-level constants it reads and, recursively, the helper functions it calls."""
+#: Stands for a value that cannot be hashed by value, in this process only (see fingerprint).
+_PROCESS_NONCE = uuid.uuid4().hex
+
+
+def fingerprint(func: Callable, _seen: Optional[set] = None, *,
+                volatile: Optional[list[str]] = None) -> str:
+    """A hash of everything ``func`` computes with: its source (or bytecode), its defaults and
+    closure, the module-level values it reads and, recursively, the helper functions it calls.
+
+    numba freezes the values a compiled function reads from its globals, its closure and the
+    attributes of modules it names as compile-time constants, so each is hashed by value
+    (numbers, strings, numpy arrays by dtype, shape and bytes, tuples and named tuples
+    recursively, enum members, ...): a changed lookup table gives a new kernel, never the old
+    machine code. A value that cannot be hashed by value (an arbitrary object) is hashed as
+    unique to this process, and its name is appended to ``volatile``: the kernel is then
+    compiled anew in every process rather than risk being stale.
+    """
     seen = _seen if _seen is not None else set()
     h = hashlib.sha256()
     f = _plain(func)
@@ -99,21 +118,91 @@ def fingerprint(func: Callable, _seen: Optional[set[int]] = None) -> str:
         h.update(inspect.getsource(f).encode())
     except (OSError, TypeError):
         h.update(marshal.dumps(f.__code__))
-    h.update(repr(f.__defaults__).encode())
-    for name in sorted(_global_names(f.__code__)):
+    names = _global_names(f.__code__)
+    where = f"{f.__module__}.{f.__qualname__}"
+    h.update(_value_digest(f.__defaults__, names, seen, volatile, f"{where} defaults").encode())
+    h.update(_value_digest(f.__kwdefaults__, names, seen, volatile, f"{where} defaults").encode())
+    cells = tuple(c.cell_contents if _has_contents(c) else None for c in f.__closure__ or ())
+    h.update(_value_digest(cells, names, seen, volatile, f"{where} closure").encode())
+    for name in sorted(names):
         if name not in f.__globals__:
             continue
         value = f.__globals__[name]
-        if isinstance(value, _SCALARS) or (isinstance(value, tuple)
-                                           and all(isinstance(v, _SCALARS) for v in value)):
-            h.update(f"{name}={value!r}".encode())
-        elif _plain(value) is not None:
-            h.update(f"{name}:{fingerprint(value, seen)}".encode())
-        elif isinstance(value, types.ModuleType):
-            h.update(f"{name}->{value.__name__}".encode())
-        else:
-            h.update(f"{name}~{type(value).__module__}.{type(value).__qualname__}".encode())
+        h.update(f"{name}={_value_digest(value, names, seen, volatile, f'{where}: {name}')}"
+                 .encode())
     return h.hexdigest()
+
+
+def _has_contents(cell) -> bool:
+    try:
+        cell.cell_contents
+    except ValueError:  # an empty cell
+        return False
+    return True
+
+
+def _value_digest(value: object, names: set[str], seen: set,
+                  volatile: Optional[list[str]], where: str, depth: int = 0) -> str:
+    """A text that changes whenever ``value`` would compile differently (see fingerprint);
+    ``names``: the names the function's code uses (the attributes read from a module)."""
+    if depth > 20:
+        return _volatile(value, volatile, where)
+    t = type(value)
+    tname = f"{t.__module__}.{t.__qualname__}"
+    if value is None or t in _SCALARS:
+        return f"{tname}:{value!r}"
+    if isinstance(value, np.ndarray):
+        if value.dtype.hasobject:
+            return _volatile(value, volatile, where)
+        data = hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()
+        return f"ndarray:{value.dtype.str}:{value.shape}:{data}"
+    if isinstance(value, np.generic):
+        return f"{tname}:{value.dtype.str}:{value.tobytes().hex()}"
+    if isinstance(value, np.dtype):
+        return f"dtype:{value.str}"
+    if isinstance(value, enum.Enum):
+        inner = _value_digest(value.value, names, seen, volatile, where, depth + 1)
+        return f"{tname}.{value.name}:{inner}"
+    if isinstance(value, (bool, int, float, complex, str, bytes)):  # subclasses
+        return f"{tname}:{value!r}"
+    if isinstance(value, (tuple, list)):
+        items = ",".join(_value_digest(v, names, seen, volatile, where, depth + 1)
+                         for v in value)
+        fields = getattr(t, "_fields", None)
+        return f"{tname}{fields!r}({items})"
+    if _plain(value) is not None:
+        return f"function:{fingerprint(value, seen, volatile=volatile)}"
+    if isinstance(value, types.ModuleType):
+        key = ("module", id(value), frozenset(names))  # a helper may read other attributes
+        if key in seen:
+            return f"module:{value.__name__}"
+        seen.add(key)  # type: ignore[arg-type]
+        parts = [f"module:{value.__name__}"]
+        attrs = vars(value)  # not getattr: a lazy module attribute would be imported
+        for attr in sorted(names):
+            if not attr.startswith("__") and attr in attrs:
+                inner = _value_digest(attrs[attr], names, seen, volatile, f"{where}.{attr}",
+                                      depth + 1)
+                parts.append(f"{attr}={inner}")
+        return ";".join(parts)
+    if isinstance(value, type):
+        if issubclass(value, enum.Enum):
+            members = ",".join(
+                f"{m.name}={_value_digest(m.value, names, seen, volatile, where, depth + 1)}"
+                for m in value)
+            return f"enum:{value.__module__}.{value.__qualname__}({members})"
+        return f"class:{value.__module__}.{value.__qualname__}{getattr(value, '_fields', '')!r}"
+    if isinstance(value, (types.BuiltinFunctionType, np.ufunc)):
+        return f"builtin:{getattr(value, '__module__', '')}.{value.__name__}"
+    if tname.startswith("numba.core.types."):  # a numba type (a cast): named canonically
+        return f"{tname}:{value!r}"
+    return _volatile(value, volatile, where)
+
+
+def _volatile(value: object, volatile: Optional[list[str]], where: str) -> str:
+    if volatile is not None:
+        volatile.append(f"{where} ({type(value).__module__}.{type(value).__qualname__})")
+    return f"volatile:{_PROCESS_NONCE}:{id(value)}"
 
 
 def jittable(func: Callable, jit: Callable, _memo: Optional[dict[int, Callable]] = None

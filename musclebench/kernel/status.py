@@ -3,21 +3,27 @@
 Plain integer constants: the kernel compiler copies this module into every combination kernel
 (where numba treats them as compile-time constants), and :mod:`musclebench.simulate` reads them
 to turn a status into a typed error that names the sub-model and what its law returned.
+
+``LAW_RAISED`` is 0 on purpose: an exception raised by a law inside a compiled interface function
+(a numba C callback) cannot propagate; numba reports it to ``sys.unraisablehook`` and the
+callback returns 0. With 0 meaning "raised", the integrator stops at the first such call instead
+of taking the 0 for a valid result, and :mod:`musclebench.kernel.guard` recovers the exception.
+Compare statuses only with these names, never with literal numbers.
 """
-OK = 0
-ILL_POSED = 1          # an accepted state has no finite CE velocity balancing the forces
-NO_EQUILIBRIUM = 2     # no static equilibrium at t = 0
-STEP_FAILURE = 3       # step size underflow
-STEP_BUDGET = 4        # more than max_steps accepted steps
-BAD_ACTIVITY = 5       # activation.activity returned NaN, inf or q <= 0
-BAD_DERIVATIVE = 6     # activation.derivative returned NaN or inf
-BAD_ECCENTRIC = 7      # eccentric.force / hyperbola returned NaN, inf or a negative force
-BAD_SEE = 8            # series.see_force returned NaN, inf or a negative force
-BAD_SDE = 9            # series.sde_force returned NaN or inf
-BAD_DAMPING = 10       # series.damping returned NaN, inf or a negative d_max
-BAD_INITIAL = 11       # activation.initial_state returned NaN or inf
-BAD_CORE = 12          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
-LAW_RAISED = 13        # a law raised an exception inside compiled code
+LAW_RAISED = 0         # an exception escaped a kernel function (see below)
+OK = 1
+ILL_POSED = 2          # an accepted state has no finite CE velocity balancing the forces
+NO_EQUILIBRIUM = 3     # no static equilibrium at t = 0
+STEP_FAILURE = 4       # step size underflow
+STEP_BUDGET = 5        # more than max_steps accepted steps
+BAD_ACTIVITY = 6       # activation.activity returned NaN, inf or q <= 0
+BAD_DERIVATIVE = 7     # activation.derivative returned NaN or inf
+BAD_ECCENTRIC = 8      # eccentric.force / hyperbola returned NaN, inf or a negative force
+BAD_SEE = 9            # series.see_force returned NaN, inf or a negative force
+BAD_SDE = 10           # series.sde_force returned NaN or inf
+BAD_DAMPING = 11       # series.damping returned NaN, inf or a negative d_max
+BAD_INITIAL = 12       # activation.initial_state returned NaN or inf
+BAD_CORE = 13          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

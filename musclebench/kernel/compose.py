@@ -45,7 +45,7 @@ from typing import Callable, Optional
 from ..model import elements
 from ..model.roles import ROLES
 from . import cache, equilibrium, integrator, interface, jit, status
-from .cache import cache_dir
+from .cache import cache_dir  # noqa: F401 - re-exported (musclebench.kernel.cache_dir)
 from .laws import fingerprint, jittable, laws_of
 
 #: Template modules, in the order their source is copied into a kernel.

@@ -26,7 +26,6 @@ import os
 import signal
 import sys
 import threading
-from typing import Optional
 
 import numpy as np
 

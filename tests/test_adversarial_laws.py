@@ -370,6 +370,16 @@ def test_an_edited_lookup_table_is_never_stale(tmp_path):
     assert np.max(np.abs(forces[0] - forces[1])) > 0.5
 
 
+def test_the_kernel_digest_does_not_depend_on_the_working_directory(tmp_path):
+    """Run from the checkout (which holds musclebench.egg-info) every distribution was listed
+    twice, so the same combination got another kernel, compiled once more."""
+    code = ("import musclebench as mb; from musclebench.kernel import compose; "
+            "print(compose.kernel_digest(mb.combination('zajac', 'haeufle2014', 'haeufle2014')))")
+    digests = {subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True,
+                              text=True, check=True).stdout.strip() for cwd in (ROOT, tmp_path)}
+    assert len(digests) == 1, digests
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncate", "random"])
 def test_a_corrupt_kernel_cache_is_recompiled(damage, tmp_path, monkeypatch):

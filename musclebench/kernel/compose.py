@@ -191,7 +191,9 @@ def _distribution_version(module: str) -> str:
                         versions.append(f"{d}=={md.version(d)}")
                     except md.PackageNotFoundError:
                         versions.append(d)
-                _dist_cache[pkg] = ",".join(versions)
+                # sorted, once each: a checkout holding its own .egg-info lists the
+                # distribution twice when run from there, which gave another kernel digest
+                _dist_cache[pkg] = ",".join(sorted(set(versions)))
         except Exception:  # noqa: BLE001 - metadata is an extra safeguard, not essential
             _dist_cache["?"] = "?"
     return _dist_cache.get(top, "(no distribution)")

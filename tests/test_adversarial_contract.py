@@ -35,7 +35,7 @@ from pydantic import BaseModel, Field, computed_field, field_validator
 import musclebench as mb
 from musclebench import EccentricBranch, ParameterSet, hookimpl, param
 from musclebench.errors import PluginError, SimulationError
-from musclebench.kernel import contract
+from musclebench.kernel import contract, status
 from musclebench.kernel.laws import laws_of
 from musclebench.model.combination import Combination
 from musclebench.model.elements import CEParameters
@@ -414,7 +414,7 @@ def test_no_false_alarm_for_the_builtins_and_the_examples_at_any_values():
             own = sub.Parameters(**{k: rng.uniform(f.json_schema_extra["lower"],
                                                    f.json_schema_extra["upper"])
                                     for k, f in sub.Parameters.model_fields.items()})
-            assert check(ce, own)[0] == 0, (sub, ce, own, check(ce, own))
+            assert check(ce, own)[0] == status.OK, (sub, ce, own, check(ce, own))
 
 
 # -- 4b. a parameter without bounds never reaches a fit ----------------------------------------

@@ -258,7 +258,7 @@ def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> 
     p = np.array(params.vector)
     y = np.empty(1 + kernel.n_state)
     res = np.zeros(2)
-    status = int(kernel.functions[2](float(l_mtc), p, y, res))
+    status = kernel.initial(float(l_mtc), p, y, res)
     if status != st.OK:
         info = np.zeros(st.INFO_SIZE)
         info[st.INFO_VALUE] = res[1]

@@ -23,7 +23,7 @@ import pytest
 from scipy.optimize import brentq
 
 import musclebench as mb
-from musclebench.kernel import kernel_for
+from musclebench.kernel import kernel_for, status
 from musclebench.kernel.laws import laws_of
 
 from conftest import as_tuple, compiled_law, make
@@ -267,7 +267,6 @@ def test_composed_kernel_at_states(names):
     comb = mb.combination(*names)
     kernel = kernel_for(comb)
     assert kernel.compiled
-    rhs, outputs, _, activity = kernel.functions
     pv = np.array(comb.parameters("piglet").vector, dtype=float)
     signs = set()
     for (l_mtc, l), x in itertools.product(STATES_L, STATES_X):
@@ -277,10 +276,10 @@ def test_composed_kernel_at_states(names):
         y = np.array([l, x])
         dy, res, col = np.zeros(2), np.zeros(2), np.zeros(9)
         where = (l_mtc, l, x)
-        assert activity.ctypes(_ptr(y), _ptr(pv)) == pytest.approx(q, rel=1e-13), where
+        assert kernel.activity(y, pv) == pytest.approx(q, rel=1e-13), where
         v_ref = _balance_root(l, q, l_mtc, branch, series)
         fsee, fpee = f_see(l_mtc - l), f_pee(l)
-        st_out = outputs.ctypes(_ptr(y), l_mtc, _ptr(pv), 0.0, _ptr(col), _ptr(res))
+        st_out = kernel.outputs(y, l_mtc, pv, 0.0, col, res)
         if v_ref is None:
             # no finite velocity balances the forces, which without damping (§5) means
             # F_t = F_SEE − F_PEE at or beyond an asymptote of F_CE: the eccentric
@@ -290,10 +289,10 @@ def test_composed_kernel_at_states(names):
             beyond = (ft >= F_E * F_MAX * q * f_isom(l) * (1 - 1e-12)
                       or ft + hill(l, q)[0] * F_MAX <= 0)
             assert series == "undamped" and beyond, where
-            assert st_out == 1, where  # ILL_POSED
+            assert st_out == status.ILL_POSED, where
             signs.add("ill-posed")
             continue
-        assert st_out == 0, where
+        assert st_out == status.OK, where
         v = col[2]
         signs.add("eccentric" if v > 0 else "concentric")
         assert v == pytest.approx(v_ref, rel=1e-8, abs=1e-12), where
@@ -309,7 +308,7 @@ def test_composed_kernel_at_states(names):
         assert col[8] == x
         # rhs: dℓ_CE/dt = v and the activation derivative of §6, at σ = 0 and 1
         for sigma in (0.0, 1.0):
-            assert rhs.ctypes(_ptr(y), sigma, l_mtc, _ptr(pv), 0.0, _ptr(dy), _ptr(res)) == 0
+            assert kernel.rhs(y, sigma, l_mtc, pv, 0.0, dy, res) == status.OK
             assert dy[0] == pytest.approx(v, rel=1e-12, abs=1e-15), where
             want = hatze_dgamma(x, sigma) if act == "hatze" else zajac_dq(x, sigma)
             assert dy[1] == pytest.approx(want, rel=1e-13, abs=1e-13), (where, sigma)

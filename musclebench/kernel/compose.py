@@ -1,31 +1,26 @@
-"""Composing one compiled ICE kernel per combination from the laws of its sub-models.
+"""A combination's ICE kernel: the compiled laws of its three sub-models in one address table.
 
-The kernel of a combination is a generated Python module: a short glue section (the parameter
-tuples of the four groups, the state layout, which closed forms the plugins declared) followed
-by the template source of :mod:`~musclebench.kernel.status`,
-:mod:`~musclebench.kernel.equilibrium` and :mod:`~musclebench.kernel.interface`. The laws of
-the three sub-models and of the core are bound into its namespace under fixed names, and every
-function is compiled with numba in nopython mode — built-in and third-party laws alike. Its
-four interface functions enter the integrator (:mod:`~musclebench.kernel.integrator`,
-compiled once for all combinations) as first-class functions. The same source also runs
-uncompiled (``compiled=False``): the identical code, integrator included, on plain Python
-floats — a debugging aid and a cross-check, not a second implementation.
+The integrator (:mod:`~musclebench.kernel.integrator`) and the ICE template
+(:mod:`~musclebench.kernel.template`: CE velocity, static equilibrium, outputs, the core laws)
+are compiled once for every combination. Each sub-model's laws are compiled once, with that
+sub-model (:mod:`~musclebench.kernel.submodel`), into C callbacks; a combination is the table of
+their addresses and a layout vector (:mod:`~musclebench.kernel.abi`), so a combination of
+compiled sub-models is ready at once and adding a plugin compiles only its sub-models —
+built-in and third-party laws alike. The same source also runs uncompiled (``compiled=False``):
+template, integrator and laws as plain Python on arrays — a debugging aid and a cross-check,
+not a second implementation.
 
-Caching: the module is written to ``<cache>/kernels/mbk_<hash>.py`` and numba caches its
-machine code beside it. The hash covers the glue and template source, every law's fingerprint
-(:func:`musclebench.kernel.laws.fingerprint`), the plugins' distribution versions and the
-musclebench, numba and Python versions, so editing a law yields a new kernel and stale code is
-never reused. ``<cache>`` is ``$MUSCLEBENCH_CACHE_DIR`` if set, else
+Caching: compiled output lives in ``<cache>``, ``$MUSCLEBENCH_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/musclebench`` (default ``~/.cache/musclebench``); spawned processes and Dask
 workers on the same machine share it, and a cluster shares it by pointing the variable at a
-shared directory (otherwise each worker compiles once). A law that numba cannot compile makes
-the combination run uncompiled, with one warning naming the sub-model, the function and the
-compiler's reason.
+shared directory (otherwise each worker compiles once). A sub-model whose laws numba cannot
+compile runs uncompiled inside the compiled integrator (its wrappers become C callbacks into
+Python), with one warning naming the sub-model, the function and the compiler's reason.
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
-import importlib.metadata as md
 import os
 import sys
 import tempfile
@@ -36,60 +31,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
-from ..model import elements
-from ..model.roles import ROLES
-from . import equilibrium, integrator, interface, jit, status
-from .laws import fingerprint, jittable, laws_of
+import numpy as np
 
-#: Template modules, in the order their source is copied into a kernel.
-TEMPLATES = (status, equilibrium, interface)
-#: Kernel functions compiled as calls; every other one (the laws, the glue, the small helpers
-#: of the equilibrium) is inlined by numba into its caller, which takes about half the time per
-#: ICE of compiling each as a call (docs/fitting.md, "Benchmarks", has the measured timings).
-NOT_INLINED = ("root_on_side", "ce_velocity", "initial_length")
-#: The interface functions of a kernel and their signatures (compiled eagerly, cached on disk).
-ENTRY_POINTS = {"rhs": integrator.RHS_SIG, "outputs": integrator.OUTPUTS_SIG,
-                "initial": integrator.INITIAL_SIG, "activity": integrator.ACTIVITY_SIG}
+from ..model.roles import ROLES
+from . import abi, integrator, jit, status, template
+from .submodel import CORE, CompiledSubModel, STUBS, slots_of, submodel_digest, wrappers_for
 
 
 class KernelCompileWarning(UserWarning):
-    """A law could not be compiled; its combination runs on the uncompiled path."""
-
-
-def _stub_force(v, q, fisom, a_rel, b_rel, ce, p):
-    return 0.0
-
-
-def _stub_hyperbola(q, fisom, a_rel, b_rel, ce, p):
-    return 0.0, 0.0
-
-
-def _stub_damping(ce, p):
-    return 0.0, 1.0
-
-
-def _stub_sde_force(dv, f_ce_pee, ce, p):
-    return 0.0
-
-
-#: kernel name → (role, law name, stub used when the optional law is not declared)
-_BINDINGS = {
-    "act_initial_state": ("activation", "initial_state", None),
-    "act_derivative": ("activation", "derivative", None),
-    "act_activity": ("activation", "activity", None),
-    "ecc_force": ("eccentric", "force", _stub_force),
-    "ecc_hyperbola": ("eccentric", "hyperbola", _stub_hyperbola),
-    "see_force": ("series", "see_force", None),
-    "see_slack_length": ("series", "slack_length", None),
-    "ser_damping": ("series", "damping", _stub_damping),
-    "ser_sde_force": ("series", "sde_force", _stub_sde_force),
-}
-_GROUP_TUPLES = {"ce": "CE", "activation": "ActivationP", "eccentric": "EccentricP",
-                 "series": "SeriesP"}
+    """A law could not be compiled; its sub-model runs on the uncompiled path."""
 
 
 def cache_dir() -> Path:
-    """Where generated kernels and numba's machine code are kept (see the module docstring)."""
+    """Where generated wrappers and numba's machine code are kept (see the module docstring)."""
     env = os.environ.get("MUSCLEBENCH_CACHE_DIR")
     if env:
         return Path(env).expanduser()
@@ -100,159 +54,104 @@ def cache_dir() -> Path:
 
 @dataclass
 class CombinationKernel:
-    """The composed kernel of one combination.
+    """The kernel of one combination.
 
     Attributes
     ----------
-    functions
-        Its interface functions ``rhs``, ``outputs``, ``initial``, ``activity``
-        (:mod:`musclebench.kernel.interface`).
+    table, layout
+        The address table of its laws (:data:`~musclebench.kernel.abi.SLOTS`; Python wrappers
+        uncompiled) and its layout vector (:data:`~musclebench.kernel.abi.LAYOUT`).
     integrate
         The integrator they are passed to.
     compiled
-        True if numba compiled it; False for the uncompiled path.
+        True if everything is compiled; False uncompiled, or when a sub-model numba cannot
+        compile runs uncompiled inside the compiled integrator (``reason`` says why).
     n_state
         Number of activation states.
     reason
-        Why a requested compiled kernel fell back to the uncompiled path, else ``None``.
-    path
-        The generated module's file (compiled kernels).
+        Why a requested compiled sub-model runs uncompiled, else ``None``.
     laws
-        ``{kernel name: the plugin's (or core's) Python function}`` for messages.
+        ``{slot: the plugin's (or core's) Python function}`` for messages.
     """
 
     name: str
-    functions: tuple  # rhs, outputs, initial, activity
+    table: object
+    layout: np.ndarray
     integrate: Callable
     compiled: bool
     n_state: int
     digest: str
     laws: dict
+    submodels: tuple
     reason: Optional[str] = None
-    path: Optional[Path] = None
     raised: Optional[str] = None  # the first exception a law raised, diagnosed uncompiled
+    entry: Optional[types.ModuleType] = None  # the template (compiled, or its Python module)
 
     def simulate(self, p, l_mtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps,
-                 out, info) -> int:
+                 out, info, dirs=None, dF=None) -> int:
         """Integrate one ICE (see :func:`musclebench.kernel.integrator.simulate`); ``p`` is the
-        parameter vector (:attr:`musclebench.model.combination.ModelParameters.vector`)."""
-        return self.integrate(*self.functions, self.n_state + 1, p, l_mtc, t_on, t_off, t_end,
-                              times, rtol, atol_l, atol_x, max_steps, out, info)
+        parameter vector (:attr:`musclebench.model.combination.ModelParameters.vector`). With
+        ``dirs`` (int64: parameter-vector indices, -1 for t_on, -2 for t_off) also the
+        derivatives of F_MTC along them into ``dF`` (len(dirs) × samples)."""
+        if dirs is None:
+            dirs, dF = _NO_DIRS, _NO_DF
+        return self.integrate(self.table, self.layout, self.n_state + 1, p, l_mtc, t_on, t_off,
+                              t_end, times, rtol, atol_l, atol_x, max_steps, out, info, dirs, dF)
+
+    # -- the template's entry points at one state (tests, diagnostics) ----------------------
+    def _scratch(self) -> np.ndarray:
+        return np.empty(max(8, self.n_state + 3))
+
+    def initial(self, l_mtc: float, p: np.ndarray, y: np.ndarray, res: np.ndarray) -> int:
+        """The state at rest into ``y`` (see :func:`musclebench.kernel.template.initial`)."""
+        return int(self.entry.initial_at(self.table, self.layout, float(l_mtc), p, y, res,
+                                         self._scratch()))
+
+    def rhs(self, y, sigma, l_mtc, p, guess, dy, res) -> int:
+        """dy/dt at state y into ``dy`` (see :func:`musclebench.kernel.template.rhs`)."""
+        return int(self.entry.rhs_at(self.table, self.layout, y, float(sigma), float(l_mtc), p,
+                                     float(guess), dy, res, self._scratch()))
+
+    def outputs(self, y, l_mtc, p, guess, col, res) -> int:
+        """Every output at state y into ``col`` (see
+        :func:`musclebench.kernel.template.outputs`)."""
+        return int(self.entry.outputs_at(self.table, self.layout, y, float(l_mtc), p,
+                                         float(guess), col, res, self._scratch()))
+
+    def activity(self, y, p) -> float:
+        """The activity q at state y."""
+        return float(self.entry.activity_at(self.table, self.layout, y, p, self._scratch()))
 
 
-def _glue(comb, models: dict, n_state: int, has_hyperbola: bool, has_damping: bool) -> str:
-    lines = [
-        f"# musclebench ICE kernel of {comb.name}: generated by musclebench.kernel.compose",
-        "# from the template modules below and the laws bound into its namespace. Do not edit.",
-        "import math",
-        "from collections import namedtuple",
-        "",
-    ]
-    unpack = []
-    offset = 0
-    for group in ("ce",) + ROLES:
-        fields = list(models[group].model_fields) or ["unused_"]
-        name = _GROUP_TUPLES[group]
-        lines.append(f"{name} = namedtuple({name!r}, {tuple(fields)!r})")
-        if models[group].model_fields:
-            args = ", ".join(f"p[{offset + i}]" for i in range(len(fields)))
-            offset += len(fields)
-        else:
-            args = "0.0"
-        unpack.append(f"{name}({args})")
-    lines += [
-        f"N_STATE = {n_state}",
-        f"N_PARAMETERS = {offset}",
-        f"HAS_HYPERBOLA = {has_hyperbola}",
-        f"HAS_DAMPING = {has_damping}",
-        "",
-        "",
-        "def unpack(p):",
-        f"    return ({', '.join(unpack)})",
-        "",
-        "",
-        "def get_state(y):",
-        f"    return ({''.join(f'y[{i + 1}], ' for i in range(n_state))})",
-        "",
-        "",
-        "def put_state(x, y):",
-    ]
-    lines += [f"    y[{i + 1}] = x[{i}]" for i in range(n_state)]
-    return "\n".join(lines) + "\n\n\n"
+_NO_DIRS = np.zeros(0, dtype=np.int64)
+_NO_DF = np.zeros((0, 0))
 
 
-_dist_cache: dict[str, str] = {}
-
-
-def _distribution_version(module: str) -> str:
-    top = module.split(".")[0]
-    if not _dist_cache:
-        try:
-            for pkg, dists in md.packages_distributions().items():
-                versions = []
-                for d in dists:
-                    try:
-                        versions.append(f"{d}=={md.version(d)}")
-                    except md.PackageNotFoundError:
-                        versions.append(d)
-                _dist_cache[pkg] = ",".join(versions)
-        except Exception:  # noqa: BLE001 - metadata is an extra safeguard, not essential
-            _dist_cache["?"] = "?"
-    return _dist_cache.get(top, "(no distribution)")
-
-
-def _source_and_laws(comb):
-    laws = {"f_isom": elements.f_isom, "f_pee": elements.f_pee,
-            "hill_constants": elements.hill_constants}
-    declared = {}
-    for role in ROLES:
-        declared[role] = laws_of(comb.submodel(role))
-    for kname, (role, law, stub) in _BINDINGS.items():
-        f = declared[role][law]
-        laws[kname] = f if f is not None else stub
-    n_state = len(comb.activation.state_names)
-    has_hyp = declared["eccentric"]["hyperbola"] is not None
-    has_damp = declared["series"]["damping"] is not None
+def _layout(comb, parts: dict) -> np.ndarray:
     models = comb.parameter_models()
-    src = _glue(comb, models, n_state, has_hyp, has_damp)
-    for mod in TEMPLATES:
-        with open(mod.__file__, encoding="utf-8") as fh:
-            src += f"# ---- {mod.__name__} ----\n" + fh.read() + "\n\n"
-    h = hashlib.sha256(src.encode())
-    for mod in (integrator, jit):  # the signatures and pointer helpers the interface relies on
-        with open(mod.__file__, "rb") as fh:
-            h.update(fh.read())
-    from .. import __version__
-
-    import numba
-
-    h.update(f"musclebench {__version__} numba {numba.__version__} "
-             f"python {sys.version_info[:3]}".encode())
-    for kname in sorted(laws):
-        f = laws[kname]
-        h.update(f"{kname}:{fingerprint(f)}:{_distribution_version(f.__module__)}".encode())
-    return src, laws, n_state, h.hexdigest()[:24]
-
-
-def _module(name: str, src: str, path: str, laws: dict, carray: Callable) -> types.ModuleType:
-    mod = types.ModuleType(name)
-    mod.__file__ = path
-    mod.__dict__.update(laws)
-    mod.__dict__["carray"] = carray
-    sys.modules[name] = mod  # numba's cache re-imports the module of cached functions by name
-    exec(compile(src, path, "exec"), mod.__dict__)
-    return mod
-
-
-def _own_functions(mod: types.ModuleType, path: str) -> list[str]:
-    return [k for k, v in vars(mod).items()
-            if isinstance(v, types.FunctionType) and v.__code__.co_filename == path]
+    sizes = [len(models[g].model_fields) for g in ("ce",) + ROLES]
+    off = np.cumsum([0] + sizes)
+    lay = np.zeros(abi.N_LAYOUT, dtype=np.int64)
+    lay[abi.L_NSTATE] = len(comb.activation.state_names)
+    lay[abi.L_OFF_A], lay[abi.L_OFF_E], lay[abi.L_OFF_S] = off[1], off[2], off[3]
+    lay[abi.L_NPAR] = off[4]
+    lay[abi.L_HAS_HYP] = "ecc_hyperbola" in parts["eccentric"].declared
+    lay[abi.L_HAS_DAMP] = "ser_damping" in parts["series"].declared
+    return lay
 
 
 def kernel_digest(comb) -> str:
-    """The hash identifying ``comb``'s kernel: its laws' sources, their helpers and constants,
-    the plugins' distribution versions and the core's source (nothing is compiled)."""
-    return _source_and_laws(comb)[3]
+    """The hash identifying ``comb``'s kernel: its sub-models' digests (their laws' sources,
+    helpers and constants, and distribution versions) and the template's and integrator's
+    source (nothing is compiled)."""
+    h = hashlib.sha256()
+    for mod in (template, integrator, abi, jit, status):
+        with open(mod.__file__, "rb") as fh:
+            h.update(fh.read())
+    for role in ROLES:
+        h.update(f"{role}:{submodel_digest(comb.submodel(role))}".encode())
+    h.update(f"core:{submodel_digest(CORE)}".encode())
+    return h.hexdigest()[:24]
 
 
 _lock = threading.Lock()
@@ -261,7 +160,7 @@ _warned: set[str] = set()
 
 
 def kernel_for(comb, compiled: bool = True) -> CombinationKernel:
-    """The composed kernel of ``comb`` (built once per process; compiled ones cached on disk).
+    """The kernel of ``comb`` (built once per process; compiled sub-models cached on disk).
 
     Parameters
     ----------
@@ -280,69 +179,139 @@ def kernel_for(comb, compiled: bool = True) -> CombinationKernel:
         return k
 
 
+def _announce(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
 def _build(comb, compiled: bool) -> CombinationKernel:
-    src, laws, n_state, digest = _source_and_laws(comb)
-    if not compiled:
-        return _python_kernel(comb, src, laws, n_state, digest)
-    try:
-        return _compiled_kernel(comb, src, laws, n_state, digest)
-    except Exception as exc:  # noqa: BLE001 - any compiler failure falls back, with a warning
-        reason = _diagnose(comb, laws, n_state, exc)
-        if reason not in _warned:
-            _warned.add(reason)
-            warnings.warn(reason, KernelCompileWarning, stacklevel=3)
-        k = _python_kernel(comb, src, laws, n_state, digest)
-        k.reason = reason
-        return k
-
-
-def _identity_jit(*args, **kwargs):
-    if args and callable(args[0]):
-        return args[0]
-    return lambda f: f
-
-
-_python_integrator: Optional[types.ModuleType] = None
-
-
-def _uncompiled_integrator() -> types.ModuleType:
-    """The integrator's own source executed as plain Python (``njit`` a no-op)."""
-    global _python_integrator
-    if _python_integrator is None:
-        with open(integrator.__file__, encoding="utf-8") as fh:
-            src = fh.read()
-        marker = "from .jit import array_ptr, njit\n"
-        if marker not in src:
-            raise RuntimeError("musclebench.kernel.integrator must import " + marker)
-        mod = types.ModuleType("musclebench_kernel_integrator_py")
-        mod.__dict__["njit"] = _identity_jit
-        mod.__dict__["array_ptr"] = jit.python_array_ptr
-        mod.__dict__["__package__"] = "musclebench.kernel"
-        exec(compile(src.replace(marker, ""), integrator.__file__, "exec"), mod.__dict__)
-        _python_integrator = mod
-    return _python_integrator
+    parts: dict[str, CompiledSubModel] = {}
+    reasons = []
+    for role in ROLES + ("core",):
+        sub = comb.submodel(role) if role != "core" else CORE
+        if not compiled:
+            parts[role] = wrappers_for(sub, False)
+            continue
+        try:
+            parts[role] = wrappers_for(sub, True, _writable_dir(), _announce)
+        except Exception as exc:  # noqa: BLE001 - any compiler failure falls back, with a warning
+            reason = _diagnose(sub, exc)
+            if reason not in _warned:
+                _warned.add(reason)
+                warnings.warn(reason, KernelCompileWarning, stacklevel=3)
+            parts[role] = _callback_wrappers(sub)
+            reasons.append(reason)
+    laws = {}
+    for role in ROLES:
+        laws.update(parts[role].laws)
+    layout = _layout(comb, parts)
+    n_state = len(comb.activation.state_names)
+    if compiled:
+        table = np.zeros(abi.N_SLOTS, dtype=np.int64)
+        for role in ROLES + ("core",):
+            for slot, addr in parts[role].addresses.items():
+                table[abi.SLOTS[slot]] = addr
+        integrate, entry = _compiled_integrator(), template
+    else:
+        table = [None] * abi.N_SLOTS
+        for role in ROLES + ("core",):
+            for slot, fn in parts[role].functions.items():
+                table[abi.SLOTS[slot]] = fn
+        mod_t, mod_i = _python_modules()
+        integrate, entry = mod_i.simulate, mod_t
+    return CombinationKernel(comb.name, table, layout, integrate, compiled and not reasons, n_state,
+                             kernel_digest(comb), laws, tuple(parts[r] for r in ROLES + ("core",)),
+                             reason="; ".join(reasons) or None, entry=entry)
 
 
 def _compiled_integrator():
-    """The integrator compiled once, for first-class combination functions (cached on disk)."""
-    if not integrator.simulate.signatures:
-        integrator.simulate.compile(integrator.signature())
-        # calls then convert each combination's dispatchers to the function type instead of
-        # specialising the integrator on them
-        integrator.simulate.disable_compile()
     return integrator.simulate
 
 
-def _interface(mod, compiled: bool = True) -> tuple:
-    prefix = "" if compiled else "_"
-    return tuple(getattr(mod, prefix + name) for name in ENTRY_POINTS)
+_python: Optional[tuple] = None
+#: The integrator's import of the template, replaced by the uncompiled template's functions.
+_TEMPLATE_IMPORT = """from .template import (
+    activity, initial, outputs, rhs, sensitivity_force, sensitivity_initial, sensitivity_rhs,
+    tangent_seeds, workspace_rows,
+)
+"""
+_TEMPLATE_NAMES = ("activity", "initial", "outputs", "rhs", "sensitivity_force",
+                   "sensitivity_initial", "sensitivity_rhs", "tangent_seeds", "workspace_rows")
 
 
-def _python_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
-    name = f"musclebench_kernel_py_{digest}"
-    mod = _module(name, src, f"<musclebench kernel {comb.name}>", laws, jit.python_carray)
-    return CombinationKernel(comb.name, _interface(mod, False), _uncompiled_integrator().simulate,
-                             False, n_state, digest, laws)
+def _exec_python(module: types.ModuleType, name: str, replacements: dict,
+                 names: dict) -> types.ModuleType:
+    with open(module.__file__, encoding="utf-8") as fh:
+        src = fh.read()
+    for old, new in replacements.items():
+        if old not in src:
+            raise RuntimeError(f"{module.__name__} must contain the line {old!r}")
+        src = src.replace(old, new)
+    mod = types.ModuleType(name)
+    mod.__dict__.update(names)
+    mod.__dict__["__package__"] = "musclebench.kernel"
+    exec(compile(src, module.__file__, "exec"), mod.__dict__)
+    return mod
+
+
+def _python_modules() -> tuple:
+    """The template and the integrator executed as plain Python (their own source, with the
+    compiled names of :mod:`musclebench.kernel.jit` replaced by stand-ins)."""
+    global _python
+    if _python is None:
+        names = dict(jit.PYTHON_NAMES, address_caller=lambda sig: jit.python_call)
+        mod_t = _exec_python(template, "musclebench_kernel_template_py", {
+            "from .jit import address_caller, array_ptr, njit, offset  # compiled (compose._python_modules)\n": ""},
+            names)
+        mod_i = _exec_python(integrator, "musclebench_kernel_integrator_py", {
+            "from .jit import array_ptr, njit, offset\n": "",
+            _TEMPLATE_IMPORT: ""},
+            dict(jit.PYTHON_NAMES, **{k: getattr(mod_t, k) for k in _TEMPLATE_NAMES}))
+        _python = (mod_t, mod_i)
+    return _python
+
+
+# -- a sub-model numba cannot compile: its Python wrappers as C callbacks ---------------------
+_CT = {"float64": ctypes.c_double, "int64": ctypes.c_int64, "float64*": ctypes.c_void_p,
+       "int64*": ctypes.c_void_p}
+
+
+def _callback_wrappers(sub) -> CompiledSubModel:
+    """The sub-model's uncompiled wrappers, each made a C callback (ctypes) that the compiled
+    template calls like a compiled law; pointers are viewed as arrays."""
+    py = wrappers_for(sub, False)
+    callbacks, addresses = {}, {}
+    sigs = {**{s: spec[2] for s, spec in abi.LAW_ABI.items()}, **abi.TANGENT_ABI}
+    for slot, fn in py.functions.items():
+        sig = sigs[slot]
+        argtypes = [_CT[str(a)] for a in sig.args]
+        proto = ctypes.CFUNCTYPE(ctypes.c_int64, *argtypes)
+        ptr = [(ctypes.c_int64 if str(a) == "int64*" else ctypes.c_double)
+               if str(a).endswith("*") else None for a in sig.args]
+
+        def call(*args, fn=fn, ptr=ptr):
+            return int(fn(*(_PointerView(a, t) if t else a for a, t in zip(args, ptr))))
+
+        cb = proto(call)
+        callbacks[slot] = cb
+        addresses[slot] = ctypes.cast(cb, ctypes.c_void_p).value
+    out = CompiledSubModel(sub.role, sub.name, py.digest, callbacks, addresses, py.laws,
+                           py.declared, False, py.n_state)
+    return out
+
+
+class _PointerView:
+    """A pointer from compiled code, indexable like the array the Python wrappers expect."""
+
+    __slots__ = ("_p",)
+
+    def __init__(self, address, ctype=ctypes.c_double):
+        self._p = ctypes.cast(address, ctypes.POINTER(ctype))
+
+    def __getitem__(self, i):
+        return self._p[i]
+
+    def __setitem__(self, i, value):
+        self._p[i] = value
 
 
 def _writable_dir() -> Path:
@@ -359,68 +328,26 @@ def _writable_dir() -> Path:
         return d
 
 
-def _compiled_kernel(comb, src, laws, n_state, digest) -> CombinationKernel:
-    import numba
-
-    d = _writable_dir()
-    path = d / f"mbk_{digest}.py"
-    if not path.exists():
-        tmp = d / f".mbk_{digest}.{os.getpid()}.tmp"
-        tmp.write_text(src, encoding="utf-8")
-        os.replace(tmp, path)
-    marker = d / f"mbk_{digest}.ok"
-    if not marker.exists():
-        print(f"musclebench: compiling the ICE kernel of {comb.name} (first use; cached in "
-              f"{d})", file=sys.stderr, flush=True)
-    # The laws, the glue and the small equilibrium helpers are inlined by numba
-    # (inline="always") into their callers; the functions of NOT_INLINED stay calls, because
-    # inlining the whole call tree makes compilation far slower. Everything ends up in the
-    # machine code of the interface functions below.
-    memo: dict = {}
-    inline = numba.njit(inline="always")
-    jitted = {k: jittable(f, inline, memo) for k, f in laws.items()}
-    mod = _module(f"musclebench_kernel_{digest}", src, str(path), jitted, numba.carray)
-    for fname in _own_functions(mod, str(path)):
-        if fname not in ENTRY_POINTS:
-            jit = numba.njit if fname in NOT_INLINED else inline
-            setattr(mod, fname, jit(getattr(mod, fname)))
-    # The interface functions become C callbacks: the integrator calls them through their
-    # addresses (a dispatcher passed as a function type is resolved through Python on every
-    # call, which makes an ICE about four times slower).
-    for fname, sig in ENTRY_POINTS.items():
-        setattr(mod, fname, numba.cfunc(sig, cache=True)(getattr(mod, fname)))
-    integrate = _compiled_integrator()
-    if not marker.exists():
-        try:
-            marker.write_text(comb.name + "\n")
-        except OSError:
-            pass
-    return CombinationKernel(comb.name, _interface(mod), integrate, True, n_state, digest, laws,
-                             path=path)
-
-
-def _law_types(comb, n_state):
-    """numba argument types of every law, for pinpointing one that does not compile."""
+def _law_types(sub):
+    """numba argument types of every law of ``sub``, for pinpointing one that does not
+    compile."""
     from collections import namedtuple
 
     import numba
     from numba import types as nt
 
-    models = comb.parameter_models()
-    tup = {}
-    for group in ("ce",) + ROLES:
-        fields = list(models[group].model_fields) or ["unused_"]
-        tup[group] = numba.typeof(namedtuple(_GROUP_TUPLES[group], fields)(*[0.0] * len(fields)))
+    fields = list(sub.Parameters.model_fields) or ["unused_"]
+    p = numba.typeof(namedtuple("P", fields)(*[0.0] * len(fields)))
+    ce = numba.typeof(namedtuple("CE", abi.CE_FIELDS)(*[0.0] * len(abi.CE_FIELDS)))
     f8 = nt.float64
-    x = nt.UniTuple(f8, n_state)
-    ce, pa, pe, ps = tup["ce"], tup["activation"], tup["eccentric"], tup["series"]
+    n = len(getattr(sub, "state_names", ())) or 1
+    x = nt.UniTuple(f8, n)
     return {
-        "f_isom": (f8, ce), "f_pee": (f8, ce), "hill_constants": (f8, f8, ce),
-        "act_initial_state": (pa,), "act_derivative": (x, f8, f8, ce, pa),
-        "act_activity": (x, f8, ce, pa),
-        "ecc_force": (f8, f8, f8, f8, f8, ce, pe), "ecc_hyperbola": (f8, f8, f8, f8, ce, pe),
-        "see_force": (f8, ps), "see_slack_length": (ps,), "ser_damping": (ce, ps),
-        "ser_sde_force": (f8, f8, ce, ps),
+        "act_initial_state": (p,), "act_derivative": (x, f8, f8, ce, p),
+        "act_activity": (x, f8, ce, p),
+        "ecc_force": (f8, f8, f8, f8, f8, ce, p), "ecc_hyperbola": (f8, f8, f8, f8, ce, p),
+        "see_force": (f8, p), "see_slack_length": (p,), "ser_damping": (ce, p),
+        "ser_sde_force": (f8, f8, ce, p),
     }
 
 
@@ -430,22 +357,29 @@ def _first_lines(exc: BaseException, n: int = 6) -> str:
     return " ".join(s.strip() for s in keep) or type(exc).__name__
 
 
-def _diagnose(comb, laws, n_state, exc) -> str:
+def _diagnose(sub, exc) -> str:
     import numba
 
+    from .laws import jittable
+
+    py = wrappers_for(sub, False)
     try:
-        types_ = _law_types(comb, n_state)
+        types_ = _law_types(sub)
     except Exception:  # noqa: BLE001
         types_ = {}
-    for kname, sig in types_.items():
-        f = laws[kname]
-        role = _BINDINGS.get(kname, ("core", kname, None))[0]
+    for slot in slots_of(sub.role):
+        f = py.laws[slot]
+        if slot not in py.declared:
+            continue
         try:
-            jittable(f, numba.njit, {}).compile(sig)
+            jittable(f, numba.njit, {}).compile(types_[slot])
         except Exception as law_exc:  # noqa: BLE001
-            owner = comb.submodel(role).name if role in ROLES else "core"
-            return (f"{role} sub-model {owner!r}: law {f.__module__}.{f.__qualname__} cannot be "
-                    f"compiled by numba ({_first_lines(law_exc)}); {comb.name} runs on the "
+            return (f"{sub.role} sub-model {sub.name!r}: law {f.__module__}.{f.__qualname__} "
+                    f"cannot be compiled by numba ({_first_lines(law_exc)}); it runs on the "
                     "uncompiled path (same laws, much slower)")
-    return (f"{comb.name}: the combination kernel cannot be compiled by numba "
+    return (f"{sub.role} sub-model {sub.name!r}: its laws cannot be compiled by numba "
             f"({_first_lines(exc)}); it runs on the uncompiled path (same laws, much slower)")
+
+
+__all__ = ["CombinationKernel", "KernelCompileWarning", "cache_dir", "kernel_for",
+           "kernel_digest", "STUBS"]

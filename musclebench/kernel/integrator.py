@@ -2,10 +2,11 @@
 Radau method, dense output at the sample times, and the output assembly.
 
 Compiled once for every combination (numba, cached on disk): a combination enters only through
-the four first-class functions its composed kernel provides (:mod:`musclebench.kernel.interface`)
-— ``rhs`` (dy/dt and the CE velocity), ``outputs`` (every output at a state), ``initial`` (the
-static equilibrium at rest) and ``activity`` — over the state y = (ℓ_CE, activation states...).
-Nothing here names a sub-model.
+its address table ``T`` and layout ``L`` (:mod:`musclebench.kernel.abi`), which the template
+functions (:mod:`musclebench.kernel.template`) it calls — ``rhs`` (dy/dt and the CE velocity),
+``outputs`` (every output at a state), ``initial`` (the static equilibrium at rest) and
+``activity`` — pass on to the sub-models' compiled laws, over the state y = (ℓ_CE, activation
+states...). Nothing here names a sub-model.
 
 - **Explicit method**: Dormand & Prince (1980) 5(4) with step-size control and its quartic
   dense output (Shampine 1986), integrated piecewise between the switching times so that no step
@@ -25,20 +26,16 @@ import math
 import numpy as np
 from numba import types as nt
 
-from .jit import array_ptr, njit
+from .jit import array_ptr, njit, offset
+from .template import (
+    activity, initial, outputs, rhs, sensitivity_force, sensitivity_initial, sensitivity_rhs,
+    tangent_seeds, workspace_rows,
+)
 from .status import (
     ILL_POSED, INFO_L, INFO_Q, INFO_RHS, INFO_SIZE, INFO_STEPS, INFO_STIFF_STEPS, INFO_T,
-    INFO_VALUE, OK, STEP_BUDGET, STEP_FAILURE,
+    INFO_VALUE, OK, SENS_STIFF, STEP_BUDGET, STEP_FAILURE,
 )
 
-_ARR = nt.float64[::1]
-_PTR = nt.CPointer(nt.float64)
-#: Signatures of the combination functions (see musclebench.kernel.interface). Pointers: the
-#: state y, the parameter vector p, outputs; ``res`` receives (v_CE, offending value).
-RHS_SIG = nt.int64(_PTR, nt.float64, nt.float64, _PTR, nt.float64, _PTR, _PTR)
-OUTPUTS_SIG = nt.int64(_PTR, nt.float64, _PTR, nt.float64, _PTR, _PTR)
-INITIAL_SIG = nt.int64(nt.float64, _PTR, _PTR, _PTR)
-ACTIVITY_SIG = nt.float64(_PTR, _PTR)
 
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
 _A = np.array([
@@ -87,12 +84,12 @@ _NONSTIFF_RESET = 6
 
 
 @njit(cache=True)
-def _fail(info, status, t, y, value, activity, p):
+def _fail(info, status, t, y, value, T, L, p, scr):
     info[INFO_T] = t
     info[INFO_L] = y[0]
     q = math.nan
     if y[0] > 0.0:
-        q = activity(array_ptr(y), array_ptr(p))
+        q = activity(T, L, array_ptr(y), p, scr)
     info[INFO_Q] = q
     info[INFO_VALUE] = value
     return status
@@ -151,7 +148,7 @@ def _lu_solve(M, piv, b):
 
 
 @njit(cache=True)
-def _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info):
+def _jacobian(y, f0, sigma, lmtc, T, L, p, res, scr, atol, v, J, yt, ft, info):
     """Forward-difference Jacobian of the right-hand side at y (f0 = f(y)); a perturbation
     without force equilibrium is taken backwards. Returns the status."""
     ny = y.shape[0]
@@ -160,12 +157,12 @@ def _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info):
         for i in range(ny):
             yt[i] = y[i]
         yt[k] = y[k] + dk
-        st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+        st = rhs(T, L, array_ptr(yt), sigma, lmtc, p, v, array_ptr(ft), array_ptr(res), scr)
         info[INFO_RHS] += 1
         if st == ILL_POSED:
             dk = -dk
             yt[k] = y[k] + dk
-            st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+            st = rhs(T, L, array_ptr(yt), sigma, lmtc, p, v, array_ptr(ft), array_ptr(res), scr)
             info[INFO_RHS] += 1
         if st != OK:
             return st
@@ -175,16 +172,14 @@ def _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info):
 
 
 @njit(cache=True)
-def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times,
+def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, times,
                   ys, vs, j, info, h):
     """Integrate from t to t1 (same stimulation) with the 3-stage Radau IIA method; ``f0`` =
     f(y). Simplified Newton iterations on the collocation system (3·ny unknowns, Jacobian
     recomputed every step) handle the strong nonlinearity near the eccentric asymptote, where
     linearly implicit (Rosenbrock) methods need tiny steps. Updates y in place. Returns
     (status, j)."""
-    pp = array_ptr(p)
     res = np.empty(2)
-    rp = array_ptr(res)
     ny = y.shape[0]
     m = 3 * ny
     n = times.shape[0]
@@ -213,11 +208,11 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
         if t + h >= t1 or t1 - (t + h) < 1e-12:
             h = t1 - t
         if h < 1e-14:
-            return _fail(info, STEP_FAILURE, t, y, 0.0, activity, p), j
+            return _fail(info, STEP_FAILURE, t, y, 0.0, T, L, p, scr), j
         if not have_jac:
-            st = _jacobian(y, f0, sigma, lmtc, rhs, pp, rp, res, atol, v, J, yt, ft, info)
+            st = _jacobian(y, f0, sigma, lmtc, T, L, p, res, scr, atol, v, J, yt, ft, info)
             if st != OK:
-                return _fail(info, st, t, y, res[1], activity, p), j
+                return _fail(info, st, t, y, res[1], T, L, p, scr), j
             have_jac = True
         # Newton matrix I - h (A ⊗ J) and the error-estimate matrix MU/h I - J
         for a in range(3):
@@ -251,13 +246,13 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
             for a in range(3):
                 for i in range(ny):
                     yt[i] = y[i] + Z[a, i]
-                st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+                st = rhs(T, L, array_ptr(yt), sigma, lmtc, p, v, array_ptr(ft), array_ptr(res), scr)
                 info[INFO_RHS] += 1
                 if st == ILL_POSED:
                     failed = True
                     break
                 if st != OK:
-                    return _fail(info, st, t, y, res[1], activity, p), j
+                    return _fail(info, st, t, y, res[1], T, L, p, scr), j
                 for i in range(ny):
                     F[a, i] = ft[i]
             if failed:
@@ -302,7 +297,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
         if e > 1.0 and rejected:
             for i in range(ny):
                 yt[i] = y[i] + err[i]
-            st = rhs(array_ptr(yt), sigma, lmtc, pp, v, array_ptr(ft), rp)
+            st = rhs(T, L, array_ptr(yt), sigma, lmtc, p, v, array_ptr(ft), array_ptr(res), scr)
             info[INFO_RHS] += 1
             if st == OK:
                 for i in range(ny):
@@ -317,14 +312,14 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
             h *= max(0.2, safety * e ** -0.25) if e < math.inf else 0.2
             rejected = True
             continue
-        st = rhs(array_ptr(yn), sigma, lmtc, pp, v, array_ptr(fn), rp)
+        st = rhs(T, L, array_ptr(yn), sigma, lmtc, p, v, array_ptr(fn), array_ptr(res), scr)
         info[INFO_RHS] += 1
         if st == ILL_POSED:
             h *= 0.5
             rejected = True
             continue
         if st != OK:
-            return _fail(info, st, t, y, res[1], activity, p), j
+            return _fail(info, st, t, y, res[1], T, L, p, scr), j
         t_new = t + h if t + h < t1 else t1
         # dense output: the collocation polynomial y + Q [x, x^2, x^3], Q = Z^T P
         for i in range(ny):
@@ -351,34 +346,49 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, rhs, activity, p, rtol, atol, max_s
         info[INFO_STEPS] += 1
         info[INFO_STIFF_STEPS] += 1
         if info[INFO_STEPS] >= max_steps:
-            return _fail(info, STEP_BUDGET, t, y, 0.0, activity, p), j
+            return _fail(info, STEP_BUDGET, t, y, 0.0, T, L, p, scr), j
         h *= min(10.0, safety * e ** -0.25) if e > 0.0 else 10.0
     return OK, j
 
 
 @njit(cache=True)
-def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps, times, ys,
-                vs, j, info):
+def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, times, ys,
+                vs, j, info, S, Ss, W, ldw, R, M):
     """Integrate from t0 to t1 with constant stimulation σ, switching to the Radau method
-    if the steps become stability-limited. Updates y in place. Returns (status, j)."""
-    pp = array_ptr(p)
+    if the steps become stability-limited. Updates y in place. Returns (status, j).
+
+    With M > 0 directions, the state's sensitivities S (ny × M, row-major; updated in place)
+    are integrated with the same stages (forward sensitivity equations: their right-hand side
+    is the tangent of the state's, :func:`musclebench.kernel.template.sensitivity_rhs`) and
+    their dense output goes to Ss; the step size follows the state's error alone. A segment
+    that turns stiff then ends with SENS_STIFF (the stiff method has no sensitivities)."""
     res = np.empty(2)
-    rp = array_ptr(res)
     ny = y.shape[0]
     n = times.shape[0]
+    nm = ny * M
+    KS = np.empty((7, nm))
+    Sst = np.empty(nm)
+    Sn = np.empty(nm)
+    Wp = array_ptr(W)
+    Rp = array_ptr(R)
     K = np.empty((7, ny))
     ystage = np.empty(ny)
     y6 = np.empty(ny)
     yn = np.empty(ny)
     err = np.empty(ny)
     k0 = np.empty(ny)
-    st = rhs(array_ptr(y), sigma, lmtc, pp, 0.0, array_ptr(k0), rp)
+    st = rhs(T, L, array_ptr(y), sigma, lmtc, p, 0.0, array_ptr(k0), array_ptr(res), scr)
     bad = res[1]
     info[INFO_RHS] += 1
     if st != OK:
-        return _fail(info, st, t0, y, bad, activity, p), j
+        return _fail(info, st, t0, y, bad, T, L, p, scr), j
     for i in range(ny):
         K[0, i] = k0[i]
+    if M > 0:
+        st = sensitivity_rhs(T, L, array_ptr(y), res[0], sigma, lmtc, p, array_ptr(S), M, Wp,
+                             ldw, Rp, scr, array_ptr(KS[0]))
+        if st != OK:
+            return _fail(info, st, t0, y, 0.0, T, L, p, scr), j
     t = t0
     h = min(1e-5, t1 - t0)
     stiff_count = 0
@@ -397,35 +407,55 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
             guess = K[s - 1, 0]
             if s >= 2:
                 guess = K[0, 0] + (K[s - 1, 0] - K[0, 0]) * (_C[s] / _C[s - 1])
-            st = rhs(array_ptr(ystage), sigma, lmtc, pp, guess, array_ptr(k0), rp)
+            st = rhs(T, L, array_ptr(ystage), sigma, lmtc, p, guess, array_ptr(k0), array_ptr(res), scr)
             bad = res[1]
             info[INFO_RHS] += 1
             if st == ILL_POSED:
                 failed = True
                 break
             if st != OK:
-                return _fail(info, st, t, y, bad, activity, p), j
+                return _fail(info, st, t, y, bad, T, L, p, scr), j
             for i in range(ny):
                 K[s, i] = k0[i]
             if s == 5:
                 for i in range(ny):
                     y6[i] = ystage[i]
+            if M > 0:
+                for k in range(nm):
+                    acc = 0.0
+                    for r in range(s):
+                        acc += _A[s, r] * KS[r, k]
+                    Sst[k] = S[k] + h * acc
+                st = sensitivity_rhs(T, L, array_ptr(ystage), res[0], sigma, lmtc, p,
+                                     array_ptr(Sst), M, Wp, ldw, Rp, scr, array_ptr(KS[s]))
+                if st != OK:
+                    return _fail(info, st, t, ystage, 0.0, T, L, p, scr), j
         if not failed:
             for i in range(ny):
                 acc = 0.0
                 for r in range(6):
                     acc += _B[r] * K[r, i]
                 yn[i] = y[i] + h * acc
-            st = rhs(array_ptr(yn), sigma, lmtc, pp, K[5, 0], array_ptr(k0), rp)
+            st = rhs(T, L, array_ptr(yn), sigma, lmtc, p, K[5, 0], array_ptr(k0), array_ptr(res), scr)
             bad = res[1]
             info[INFO_RHS] += 1
             if st == ILL_POSED:
                 failed = True
             elif st != OK:
-                return _fail(info, st, t, y, bad, activity, p), j
+                return _fail(info, st, t, y, bad, T, L, p, scr), j
+            elif M > 0:
+                for k in range(nm):
+                    acc = 0.0
+                    for r in range(6):
+                        acc += _B[r] * KS[r, k]
+                    Sn[k] = S[k] + h * acc
+                st = sensitivity_rhs(T, L, array_ptr(yn), res[0], sigma, lmtc, p,
+                                     array_ptr(Sn), M, Wp, ldw, Rp, scr, array_ptr(KS[6]))
+                if st != OK:
+                    return _fail(info, st, t, yn, 0.0, T, L, p, scr), j
         if failed:
             if h < 1e-12:
-                return _fail(info, ILL_POSED, t, y, 0.0, activity, p), j
+                return _fail(info, ILL_POSED, t, y, 0.0, T, L, p, scr), j
             h *= 0.25
             continue
         for i in range(ny):
@@ -453,6 +483,12 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
                     acc += K[r, 0] * (_P[r, 0] + 2.0 * _P[r, 1] * th + 3.0 * _P[r, 2] * p2
                                       + 4.0 * _P[r, 3] * p3)
                 vs[j] = acc
+                for k in range(nm):
+                    acc = 0.0
+                    for r in range(7):
+                        acc += KS[r, k] * (_P[r, 0] * th + _P[r, 1] * p2 + _P[r, 2] * p3
+                                           + _P[r, 3] * p4)
+                    Ss[j, k] = S[k] + h * acc
                 j += 1
             # stiffness test on the accepted step
             num = 0.0
@@ -464,16 +500,21 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
             for i in range(ny):
                 y[i] = yn[i]
                 K[0, i] = K[6, i]
+            for k in range(nm):
+                S[k] = Sn[k]
+                KS[0, k] = KS[6, k]
             info[INFO_STEPS] += 1
             if info[INFO_STEPS] >= max_steps:
-                return _fail(info, STEP_BUDGET, t, y, 0.0, activity, p), j
+                return _fail(info, STEP_BUDGET, t, y, 0.0, T, L, p, scr), j
             if den > 0.0 and h * math.sqrt(num / den) > _STIFF_HLAMB:
                 nonstiff_count = 0
                 stiff_count += 1
                 if stiff_count >= _STIFF_COUNT and t < t1:
+                    if M > 0:
+                        return SENS_STIFF, j
                     for i in range(ny):
                         k0[i] = K[0, i]
-                    return radau_segment(t, t1, y, k0, sigma, lmtc, rhs, activity, p, rtol, atol,
+                    return radau_segment(t, t1, y, k0, sigma, lmtc, T, L, p, scr, rtol, atol,
                                          max_steps, times, ys, vs, j, info, 20.0 * h)
             else:
                 nonstiff_count += 1
@@ -483,26 +524,55 @@ def dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
         else:
             h *= max(0.2, 0.9 * e ** -0.2) if e < math.inf else 0.2
         if h < 1e-14:
-            return _fail(info, STEP_FAILURE, t, y, 0.0, activity, p), j
+            return _fail(info, STEP_FAILURE, t, y, 0.0, T, L, p, scr), j
     return OK, j
 
 
 @njit(cache=True)
-def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, times, rtol,
-             atol_l, atol_x, max_steps, out, info):
+def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps, out,
+             info, dirs, dF):
     """Integrate one ICE from its static equilibrium at t = 0 and fill ``out`` (one column per
-    sample time; rows as :func:`musclebench.kernel.interface.outputs` writes them). ``ny`` is
-    1 + the number of activation states, ``p`` the combination's parameter vector. Returns a
-    status of :mod:`musclebench.kernel.status`; ``info`` says where and why a run stopped."""
+    sample time; rows as :func:`musclebench.kernel.template.outputs` writes them). ``T`` and
+    ``L`` are the combination's address table and layout, ``ny`` 1 + the number of activation
+    states, ``p`` its parameter vector. Returns a status of :mod:`musclebench.kernel.status`;
+    ``info`` says where and why a run stopped.
+
+    With M = len(dirs) > 0, also the derivatives of F_MTC at every sample time along M
+    directions into dF (M × samples): ``dirs[c] >= 0`` is the parameter vector's entry c,
+    -1 the switching-on time, -2 the switching-off time (whose sensitivities start at their
+    switch with the jump of the state's derivative). Returns SENS_STIFF (forces not filled)
+    if the ICE turns stiff."""
     n = times.shape[0]
+    M = dirs.shape[0]
     for k in range(INFO_SIZE):
         info[k] = 0.0
     res = np.empty(2)
     y = np.empty(ny)
-    st = initial(lmtc, array_ptr(p), array_ptr(y), array_ptr(res))
+    scratch = np.empty(max(8, 2 * ny + 4))
+    rows = np.zeros(16, dtype=np.int64)
+    ldw = M + 1
+    W = np.zeros(workspace_rows(L) * ldw if M > 0 else 1)
+    S = np.zeros(ny * M)
+    Ss = np.zeros((n if M > 0 else 0, ny * M))
+    f0 = np.empty(ny)
+    f1 = np.empty(ny)
+    if M > 0:
+        tangent_seeds(L, dirs, M, W, ldw)
+    # pointers from here on: array arguments would be reference-counted at every call
+    T, L, p, scr = array_ptr(T), array_ptr(L), array_ptr(p), array_ptr(scratch)
+    st = initial(T, L, lmtc, p, array_ptr(y), array_ptr(res), scr)
     if st != OK:
         info[INFO_VALUE] = res[1]
         return st
+    if M > 0:
+        st = sensitivity_initial(T, L, array_ptr(y), lmtc, p, M, array_ptr(W), ldw,
+                                 array_ptr(rows), scr, array_ptr(S))
+        if st != OK:
+            return _fail(info, st, 0.0, y, 0.0, T, L, p, scr)
+        for c in range(M):  # switching times: no sensitivity before their switch
+            if dirs[c] < 0:
+                for i in range(ny):
+                    S[i * M + c] = 0.0
     atol = np.empty(ny)
     atol[0] = atol_l
     for i in range(1, ny):
@@ -513,38 +583,55 @@ def simulate(rhs, outputs, initial, activity, ny, p, lmtc, t_on, t_off, t_end, t
     while j < n and times[j] <= 0.0:
         for i in range(ny):
             ys[j, i] = y[i]
+        for k in range(ny * M):
+            Ss[j, k] = S[k]
         j += 1
     bounds = (0.0, t_on, t_off, t_end)
     for seg in range(3):
         t0 = bounds[seg]
         t1 = bounds[seg + 1]
+        sigma = 1.0 if seg == 1 else 0.0
+        if M > 0 and seg > 0:
+            # a switching time's sensitivity starts with the jump of dy/dt at its switch:
+            # d y(t)/d t_switch = f(before) − f(after)
+            st = rhs(T, L, array_ptr(y), 1.0 - sigma, lmtc, p, 0.0, array_ptr(f0),
+                     array_ptr(res), scr)
+            if st == OK:
+                st = rhs(T, L, array_ptr(y), sigma, lmtc, p, 0.0, array_ptr(f1),
+                         array_ptr(res), scr)
+            if st != OK:
+                return _fail(info, st, t0, y, res[1], T, L, p, scr)
+            for c in range(M):
+                if dirs[c] == -seg:
+                    for i in range(ny):
+                        S[i * M + c] = f0[i] - f1[i]
         if t1 <= t0:
             continue
-        sigma = 1.0 if seg == 1 else 0.0
-        st, j = dp5_segment(t0, t1, y, sigma, lmtc, rhs, activity, p, rtol, atol, max_steps,
-                            times, ys, vs, j, info)
+        st, j = dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps,
+                            times, ys, vs, j, info, S, Ss, W, ldw, rows, M)
         if st != OK:
             return st
     while j < n:  # samples beyond t_end cannot happen (checked by the caller)
         for i in range(ny):
             ys[j, i] = y[i]
+        for k in range(ny * M):
+            Ss[j, k] = S[k]
         j += 1
     col = np.empty(out.shape[0])
+    dFk = np.empty(max(M, 1))
     for k in range(n):
         for i in range(ny):
             y[i] = ys[k, i]
-        st = outputs(array_ptr(y), lmtc, array_ptr(p), vs[k], array_ptr(col), array_ptr(res))
+        st = outputs(T, L, array_ptr(y), lmtc, p, vs[k], array_ptr(col), array_ptr(res), scr)
         if st != OK:
-            return _fail(info, st, times[k], y, res[1], activity, p)
+            return _fail(info, st, times[k], y, res[1], T, L, p, scr)
         for r in range(out.shape[0]):
             out[r, k] = col[r]
+        if M > 0:
+            st = sensitivity_force(T, L, array_ptr(y), col[2], lmtc, p, array_ptr(Ss[k]), M,
+                                   array_ptr(W), ldw, array_ptr(rows), scr, array_ptr(dFk))
+            if st != OK:
+                return _fail(info, st, times[k], y, 0.0, T, L, p, scr)
+            for c in range(M):
+                dF[c, k] = dFk[c]
     return OK
-
-
-def signature():
-    """The explicit signature :func:`simulate` is compiled for (first-class function types, so
-    one compiled integrator serves every combination)."""
-    return (nt.FunctionType(RHS_SIG), nt.FunctionType(OUTPUTS_SIG), nt.FunctionType(INITIAL_SIG),
-            nt.FunctionType(ACTIVITY_SIG), nt.int64, _ARR, nt.float64, nt.float64, nt.float64,
-            nt.float64, _ARR, nt.float64, nt.float64, nt.float64, nt.int64, nt.float64[:, ::1],
-            _ARR)

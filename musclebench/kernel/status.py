@@ -4,7 +4,10 @@ Plain integer constants: the kernel compiler copies this module into every combi
 (where numba treats them as compile-time constants), and :mod:`musclebench.simulate` reads them
 to turn a status into a typed error that names the sub-model and what its law returned.
 """
-OK = 0
+#: 0 is what a C callback returns when an exception escaped it (numba reports the exception to
+#: ``sys.unraisablehook``), so it can never mean success.
+LAW_RAISED = 0         # a law raised an exception inside compiled code
+OK = 13
 ILL_POSED = 1          # an accepted state has no finite CE velocity balancing the forces
 NO_EQUILIBRIUM = 2     # no static equilibrium at t = 0
 STEP_FAILURE = 3       # step size underflow
@@ -17,7 +20,8 @@ BAD_SDE = 9            # series.sde_force returned NaN or inf
 BAD_DAMPING = 10       # series.damping returned NaN, inf or a negative d_max
 BAD_INITIAL = 11       # activation.initial_state returned NaN or inf
 BAD_CORE = 12          # a core law (F_isom, F_PEE, Hill constants) returned NaN or inf
-LAW_RAISED = 13        # a law raised an exception inside compiled code
+BAD_TANGENT = 14       # a sensitivity is not finite, or the force balance does not fall with v
+SENS_STIFF = 15        # the ICE turned stiff: its sensitivities are not integrated (forces are)
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

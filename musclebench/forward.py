@@ -181,30 +181,103 @@ class ForwardModel:
                             max_steps=self.max_steps,
                             backend="compiled" if self.kernel.compiled else "python")
 
+    def directions(self, i: int) -> tuple[list[int], np.ndarray]:
+        """The entries of x that move trial ``i``'s forces, and the kernel's direction of each
+        (the parameter vector's index of a model parameter, -1 for t_on, -2 for t_off)."""
+        cols, dirs = [], []
+        for j, par in enumerate(self.free):
+            if par.kind == "model":
+                cols.append(j)
+                dirs.append(int(self._index[j]))
+            elif par.trial is None or par.trial == i:
+                cols.append(j)
+                dirs.append(-1 if par.kind == "t_on" else -2)
+        return cols, np.array(dirs, dtype=np.int64)
+
+    def trial_derivatives(self, x: np.ndarray, i: int, p: Optional[np.ndarray] = None,
+                          protocol: Optional[Protocol] = None
+                          ) -> tuple[np.ndarray, Optional[np.ndarray], list[int]]:
+        """F_MTC of trial ``i`` and its exact derivatives (forward sensitivities, one
+        integration) with respect to the entries of x that move it: (forces, dF/dx[cols]
+        as samples × len(cols), cols). The derivatives are ``None`` if the ICE turned stiff
+        (the stiff integrator has no sensitivities); the forces are then simulated alone.
+
+        Raises
+        ------
+        MusclebenchError
+            The typed simulation error (ill-posed, step budget, a law's invalid value).
+        """
+        p = self.parameter_vector(x) if p is None else p
+        protocol = protocol or self.protocols(x)[i]
+        trial = self.trials[i]
+        cols, dirs = self.directions(i)
+        out = self._out[i]
+        dF = np.empty((dirs.size, trial.times.size))
+        status = run_kernel(self.kernel, self.combination, p, trial.l_mtc, protocol,
+                            trial.times, self.rtol, self.max_steps, out, self._info, dirs, dF)
+        if status == st.SENS_STIFF:
+            return self.trial_forces(x, i, p, protocol), None, cols
+        if status != st.OK:
+            raise status_error(self.combination, self.kernel, status, self._info, trial.l_mtc,
+                               self.max_steps)
+        return out[0].copy(), dF.T, cols
+
     def jacobian(self, x: np.ndarray, f0: Sequence[np.ndarray],
                  steps: Optional[Sequence[float]] = None, central: bool = False,
-                 strict: bool = False) -> np.ndarray:
-        """Finite-difference ∂F/∂x (stacked trials × entries of x), using the structure: a
-        model-parameter column needs every trial, a switching-time column only its own trial.
+                 strict: bool = False, method: str = "exact") -> np.ndarray:
+        """∂F/∂x (stacked trials × entries of x), using the structure: a model-parameter column
+        needs every trial, a switching-time column only its own trial.
 
         Parameters
         ----------
         x, f0
             The point and the forces there (one array per trial).
+        method
+            ``"exact"`` (default): the kernel's forward sensitivities, one integration per
+            trial, exact to the integrator's tolerance; a trial whose ICE turns stiff (which
+            has no sensitivities) gets finite differences. ``"fd"``: finite differences for
+            every column (``steps``/``central`` imply it).
         steps
-            Absolute step of each entry of x (default: ``FD_REL_STEP`` · max(abs(x), 10⁻³ · bound
-            range) for model parameters, ``FD_SWITCH_STEP`` for switching times). A zero step
-            gives a zero column.
+            Absolute step of each entry of x for finite differences (default:
+            ``FD_REL_STEP`` · max(abs(x), 10⁻³ · bound range) for model parameters,
+            ``FD_SWITCH_STEP`` for switching times). A zero step gives a zero column.
         central
             Central differences where x ± h lie within the bounds; otherwise (and by default)
             one-sided, forward unless that leaves the upper bound.
         strict
-            Raise the simulation error of a trial that cannot be simulated at a step. By
-            default its part of the column stays zero (in a fit: the step left the feasible
-            region).
+            Raise the simulation error of a trial that cannot be simulated at a finite-
+            difference step. By default its part of the column stays zero (in a fit: the step
+            left the feasible region).
         """
+        if method not in ("exact", "fd"):
+            raise ValueError(f"unknown Jacobian method {method!r}")
         J = np.zeros((int(self.offsets[-1]), x.size))
+        if method == "fd" or steps is not None or central:
+            self._fd_columns(J, x, f0, range(len(self.trials)), steps, central, strict)
+            return J
+        p = self.parameter_vector(x)
+        prots = self.protocols(x)
+        stiff = []
+        for i in range(len(self.trials)):
+            try:
+                _, d, cols = self.trial_derivatives(x, i, p, prots[i])
+            except MusclebenchError as exc:
+                if strict or not getattr(exc, "infeasible", False):
+                    raise
+                continue  # x itself has no trajectory for this trial: its rows stay zero
+            if d is None:
+                stiff.append(i)
+                continue
+            J[self.offsets[i]:self.offsets[i + 1], cols] = d
+        if stiff:
+            self._fd_columns(J, x, f0, stiff, steps, central, strict)
+        return J
+
+    def _fd_columns(self, J: np.ndarray, x: np.ndarray, f0: Sequence[np.ndarray], rows,
+                    steps, central: bool, strict: bool) -> None:
+        """Finite-difference columns of the trials ``rows`` into J (see :meth:`jacobian`)."""
         lo, hi = self.lower, self.upper
+        rows = set(rows)
         for j, par in enumerate(self.free):
             if steps is not None:
                 h = float(steps[j])
@@ -220,13 +293,15 @@ class ForwardModel:
                 points = (x[j], x[j] + h)
             else:
                 points = (x[j] - h, x[j])
-            trials = range(len(self.trials)) if par.trial is None else (par.trial,)
+            trials = [i for i in (range(len(self.trials)) if par.trial is None else (par.trial,))
+                      if i in rows]
+            if not trials:
+                continue
             ends = [self._forces_at(x, j, v, trials, f0, strict) for v in points]
             for i in trials:
                 if i in ends[0] and i in ends[1]:
                     sl = slice(self.offsets[i], self.offsets[i + 1])
                     J[sl, j] = (ends[1][i] - ends[0][i]) / (points[1] - points[0])
-        return J
 
     def _forces_at(self, x: np.ndarray, j: int, v: float, trials, f0, strict: bool
                    ) -> dict[int, np.ndarray]:

@@ -155,12 +155,15 @@ def simulate_ice(
 
 def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
                protocol: Protocol, times: np.ndarray, rtol: float, max_steps: int,
-               out: np.ndarray, info: np.ndarray) -> int:
-    """One call into a composed kernel; an exception raised by law code becomes a
-    :class:`SimulationError` naming the combination."""
+               out: np.ndarray, info: np.ndarray, dirs: Optional[np.ndarray] = None,
+               dF: Optional[np.ndarray] = None) -> int:
+    """One call into a composed kernel (with ``dirs``, ``dF``: and the derivatives of F_MTC
+    along them, see :meth:`musclebench.kernel.compose.CombinationKernel.simulate`); an
+    exception raised by law code becomes a :class:`SimulationError` naming the combination."""
     try:
         status = int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
-                                     times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+                                     times, rtol, ATOL_L, ATOL_X, max_steps, out, info, dirs,
+                                     dF))
     except Exception as exc:  # noqa: BLE001 - plugin law code raised (uncompiled path)
         raise SimulationError(
             f"{combination.name}: sub-model law code raised {type(exc).__name__}: {exc}"

@@ -35,21 +35,12 @@ import numpy as np
 
 from ..model.roles import ROLES
 from . import abi, integrator, jit, status, template
+from .jit import cache_dir
 from .submodel import CORE, CompiledSubModel, STUBS, slots_of, submodel_digest, wrappers_for
 
 
 class KernelCompileWarning(UserWarning):
     """A law could not be compiled; its sub-model runs on the uncompiled path."""
-
-
-def cache_dir() -> Path:
-    """Where generated wrappers and numba's machine code are kept (see the module docstring)."""
-    env = os.environ.get("MUSCLEBENCH_CACHE_DIR")
-    if env:
-        return Path(env).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "musclebench"
 
 
 @dataclass

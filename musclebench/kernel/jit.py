@@ -97,3 +97,84 @@ def _identity_jit(*args, **kwargs):
 #: The uncompiled stand-ins, by the names compiled code uses.
 PYTHON_NAMES = {"njit": _identity_jit, "array_ptr": python_array_ptr,
                 "carray": python_carray, "offset": python_offset}
+
+
+# -- where numba caches the machine code of musclebench's own compiled modules -----------------
+def cache_dir():
+    """Where compiled output is kept: ``$MUSCLEBENCH_CACHE_DIR`` if set, else
+    ``$XDG_CACHE_HOME/musclebench`` (default ``~/.cache/musclebench``)."""
+    import os
+    from pathlib import Path
+
+    env = os.environ.get("MUSCLEBENCH_CACHE_DIR")
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "musclebench"
+
+
+def _kernel_sources_digest() -> str:
+    """A hash of every source file the template and the integrator are compiled from (this
+    package and the core laws) and of the numba version: numba's own cache checks only the
+    file of each function, so a change in an imported module (a status code, a core law)
+    would otherwise reuse stale machine code."""
+    import hashlib
+    import os
+
+    import numba
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    files = sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py"))
+    files.append(os.path.join(os.path.dirname(here), "model", "elements.py"))
+    h = hashlib.sha256(numba.__version__.encode())
+    for path in files:
+        with open(path, "rb") as fh:
+            h.update(os.path.basename(path).encode() + b"\0" + fh.read())
+    return h.hexdigest()[:24]
+
+
+def _install_cache_locator() -> None:
+    import os
+
+    from numba.core import caching
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    digest = _kernel_sources_digest()
+
+    class KernelCacheLocator(caching._CacheLocator):
+        """Numba's cache for the functions of ``musclebench/kernel/*.py``: in the
+        musclebench cache directory (never in the installed package, which may be read-only),
+        in a subdirectory named by :func:`_kernel_sources_digest`, with that digest as the
+        source stamp."""
+
+        def __init__(self, py_func, py_file):
+            self._lineno = py_func.__code__.co_firstlineno
+            self._path = os.path.join(str(cache_dir()), "numba", f"kernel-{digest}")
+
+        def get_cache_path(self):
+            return self._path
+
+        def get_source_stamp(self):
+            return digest
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if os.path.dirname(os.path.abspath(py_file)) != here:
+                return None
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    if not any(getattr(c, "__name__", "") == "KernelCacheLocator"
+               for c in caching.CacheImpl._locator_classes):
+        caching.CacheImpl._locator_classes.insert(0, KernelCacheLocator)
+
+
+_install_cache_locator()

@@ -239,7 +239,7 @@ def root_on_side(T, L, d, h0, guess, scale, q, fi, A, B, fsee, fpee, dmax, R, ce
     return d * u, fce, fsde, OK, 0.0
 
 
-@njit(cache=True)
+@_inline
 def ce_velocity(T, L, l, q, lmtc, ce, pp, guess):
     """The CE velocity and element forces at state (ℓ_CE, q) with v_MTC = 0.
 

@@ -36,6 +36,7 @@ import numpy as np
 from ..model.roles import ROLES
 from . import abi, integrator, jit, status, template
 from .jit import cache_dir
+from .contract import require_valid
 from .submodel import CORE, CompiledSubModel, STUBS, slots_of, submodel_digest, wrappers_for
 
 
@@ -91,7 +92,7 @@ class CombinationKernel:
 
     # -- the template's entry points at one state (tests, diagnostics) ----------------------
     def _scratch(self) -> np.ndarray:
-        return np.empty(max(8, self.n_state + 3))
+        return np.empty(max(16, 4 * (self.n_state + 1) + 4))
 
     def initial(self, l_mtc: float, p: np.ndarray, y: np.ndarray, res: np.ndarray) -> int:
         """The state at rest into ``y`` (see :func:`musclebench.kernel.template.initial`)."""
@@ -177,6 +178,8 @@ def _announce(message: str) -> None:
 def _build(comb, compiled: bool) -> CombinationKernel:
     parts: dict[str, CompiledSubModel] = {}
     reasons = []
+    for role in ROLES:
+        require_valid(comb.submodel(role))  # what registration checks, for hand-built ones
     for role in ROLES + ("core",):
         sub = comb.submodel(role) if role != "core" else CORE
         if not compiled:
@@ -259,6 +262,37 @@ def _python_modules() -> tuple:
             dict(jit.PYTHON_NAMES, **{k: getattr(mod_t, k) for k in _TEMPLATE_NAMES}))
         _python = (mod_t, mod_i)
     return _python
+
+
+# -- the role contract of one sub-model, uncompiled (registration, messages) -------------------
+def role_contract_check(submodel) -> Callable:
+    """``check(ce, own) -> (status, value, a, b, c)``: the template's role contract of
+    ``submodel`` (``<role>_contract``, the check every ICE starts with) run uncompiled, for the
+    core parameters ``ce`` and the sub-model's own ``own`` (records or parameter models)."""
+    role = submodel.role
+    py = wrappers_for(submodel, False)
+    mod_t, _ = _python_modules()
+    table = [None] * abi.N_SLOTS
+    for slot, fn in py.functions.items():
+        table[abi.SLOTS[slot]] = fn
+    fields = list(submodel.Parameters.model_fields)
+    n_ce = len(abi.CE_FIELDS)
+    lay = np.zeros(abi.N_LAYOUT, dtype=np.int64)
+    lay[abi.L_NSTATE] = len(submodel.state_names) if role == "activation" else 1
+    lay[abi.L_OFF_A] = lay[abi.L_OFF_E] = lay[abi.L_OFF_S] = n_ce + len(fields)
+    lay[{"activation": abi.L_OFF_A, "eccentric": abi.L_OFF_E, "series": abi.L_OFF_S}[role]] = n_ce
+    lay[abi.L_NPAR] = n_ce + len(fields)
+    lay[abi.L_HAS_HYP] = "ecc_hyperbola" in py.declared
+    lay[abi.L_HAS_DAMP] = "ser_damping" in py.declared
+    check = getattr(mod_t, f"{role}_contract")
+
+    def run(ce, own):
+        ce_vals = [float(getattr(ce, f)) for f in abi.CE_FIELDS]
+        p = np.array(ce_vals + [float(getattr(own, f)) for f in fields] + [0.0])
+        scr = np.zeros(16 + 4 * int(lay[abi.L_NSTATE]))
+        return check(table, lay, mod_t.CE(*ce_vals), mod_t.pointers(lay, p, scr))
+
+    return run
 
 
 # -- a sub-model numba cannot compile: its Python wrappers as C callbacks ---------------------

@@ -548,7 +548,7 @@ def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x,
         info[k] = 0.0
     res = np.empty(2)
     y = np.empty(ny)
-    scratch = np.empty(max(8, 2 * ny + 4))
+    scratch = np.empty(max(16, 4 * ny + 4))
     rows = np.zeros(16, dtype=np.int64)
     ldw = M + 1
     W = np.zeros(workspace_rows(L) * ldw if M > 0 else 1)

@@ -30,12 +30,39 @@ from .abi import (
 from .laws import jittable
 from .status import (
     BAD_ACTIVITY, BAD_CORE, BAD_DAMPING, BAD_DERIVATIVE, BAD_ECCENTRIC, BAD_INITIAL, BAD_SDE,
-    BAD_SEE, BAD_TANGENT, ILL_POSED, LAW_RAISED, NO_EQUILIBRIUM, OK,
+    BAD_SEE, BAD_TANGENT, ECC_DECREASING, ECC_DISCONTINUOUS, ILL_POSED, LAW_RAISED,
+    NO_EQUILIBRIUM, NOT_AT_REST, NOT_BALANCED, OK, SDE_DECREASING, SEE_DECREASING,
 )
 from .jit import address_caller, array_ptr, njit, offset  # compiled (compose._python_modules)
 
 # Velocities beyond this many optimal lengths per second count as "no finite root".
 V_LIMIT = 1.0e6
+#: a root solve that settles with a residual above this share of F_SEE + F_PEE + F_max found a
+#: jump of g across zero, not a root
+BALANCE_RTOL = 1e-6
+
+# -- the plugin contract (docs/plugins.md, "What musclebench checks") --------------------------
+#: activities and CE lengths (× ℓ_opt) of the states the role contracts are checked at
+CONTRACT_Q = (0.001, 0.01, 0.1, 0.5, 1.0)
+CONTRACT_L = (0.7, 0.85, 1.0, 1.1, 1.2)
+#: lengthening speeds of the eccentric check, × ℓ_opt B_rel; the first stands for v → 0⁺
+CONTRACT_V = (1e-12, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: SEE lengths of the SEE check, × its slack length
+CONTRACT_SEE = (0.5, 1.0, 1.001, 1.01, 1.03, 1.1, 1.2, 1.5, 2.0)
+#: SEE elongation rates of the SDE check, × ℓ_opt B_rel0
+CONTRACT_DV = (-1.0, -0.1, -0.01, 0.0, 0.01, 0.1, 1.0)
+#: continuity at v = 0: |F(0⁺)/F_max − q F_isom| <= RTOL q F_isom + ATOL (q F_isom + A_rel)
+CONTINUITY_RTOL = 1e-6
+CONTINUITY_ATOL = 1e-9
+#: a force lower than an earlier one by more than this share of it is a decrease (round-off
+#: at an asymptote is not)
+MONOTONE_RTOL = 1e-9
+#: SEE force [× F_max] that counts as zero at and below the slack length
+SLACK_FORCE = 1e-9
+#: d(state)/dt at rest allowed, × the largest |d(state)/dt| with σ = 1 at the same state
+REST_RTOL = 1e-9
+#: grid states with q F_isom below this are skipped (a branch scaled by q F_isom degenerates)
+CONTRACT_MIN_QF = 1e-4
 
 CE = namedtuple("CE", CE_FIELDS)
 if CE_FIELDS != ("F_max", "l_opt", "dW_des", "nu_des", "dW_asc", "nu_asc", "A_rel0", "B_rel0",
@@ -232,11 +259,22 @@ def root_on_side(T, L, d, h0, guess, scale, q, fi, A, B, fsee, fpee, dmax, R, ce
         elif not (lo < un < hi) or it % 8 == 7:
             un = 0.5 * (lo + hi)
         if abs(un - u) <= 1e-14 * u or (hi < math.inf and hi - lo <= 1e-15 * hi):
-            return d * u, fce, fsde, OK, 0.0
+            return _settled(d, u, hu, fce, fsde, fsee, fpee, ce)
         u_prev = u
         h_prev = hu
         u = un
-    return d * u, fce, fsde, OK, 0.0
+    return _settled(d, u, hu, fce, fsde, fsee, fpee, ce)
+
+
+@_inline
+def _settled(d, u, hu, fce, fsde, fsee, fpee, ce):
+    """Where the iteration settled without meeting the tolerance: the root, or NOT_BALANCED
+    (offending value the residual [N]) if the residual there is more than round-off, i.e. g
+    jumps across zero instead of passing through it: a law is discontinuous in v (an eccentric
+    branch that does not start at q F_isom, say) and no velocity balances the forces."""
+    if abs(hu) <= BALANCE_RTOL * (fsee + fpee + ce.F_max):
+        return d * u, fce, fsde, OK, 0.0
+    return d * u, fce, fsde, NOT_BALANCED, hu
 
 
 @_inline
@@ -288,8 +326,10 @@ def ce_velocity(T, L, l, q, lmtc, ce, pp, guess):
             return 0.0, 0.0, fpee, fsee, 0.0, LAW_RAISED, 0.0
         Ae = o[0]
         Be = o[1]
-        if not (Ae > -math.inf and Ae < math.inf and Be > -math.inf and Be < math.inf):
+        if not (Ae > -math.inf and Ae < math.inf):
             return 0.0, Ae, fpee, fsee, 0.0, BAD_ECCENTRIC, Ae
+        if not (Be > -math.inf and Be < math.inf):
+            return 0.0, Be, fpee, fsee, 0.0, BAD_ECCENTRIC, Be
         v, ok = hyperbola_root(Ae, Be, 1.0, qf, fsee, fpee, fmax, lopt, dmax, R)
         if not ok:
             return v, 0.0, fpee, fsee, 0.0, ILL_POSED, 0.0
@@ -366,6 +406,151 @@ def outputs(T, L, y, lmtc, p, guess, col, res, scr):
 
 
 @njit(cache=True)
+def ecc_normalised(T, L, v, q, fi, A, B, ce, pp):
+    """F_CE/F_max of the eccentric branch at v > 0 (its force law, or its hyperbola); returns
+    (value, status)."""
+    o = pp[4]
+    if L[L_HAS_HYP]:
+        if call_hyperbola(T[_HYPERBOLA], q, fi, A, B, pp[0], pp[2], o) != OK:
+            return 0.0, LAW_RAISED
+        return (q * fi + o[0]) / (1.0 - v / (ce.l_opt * o[1])) - o[0], OK
+    if call_force(T[_FORCE], v, q, fi, A, B, pp[0], pp[2], o) != OK:
+        return 0.0, LAW_RAISED
+    return o[0], OK
+
+
+@njit(cache=True)
+def eccentric_contract(T, L, ce, pp):
+    """The eccentric branch at the grid CONTRACT_Q × CONTRACT_L × CONTRACT_V. Returns
+    (status, value, q, ℓ_CE, v): OK, or at the first violation ECC_DISCONTINUOUS (F/F_max at
+    v → 0⁺ is not q F_isom) or ECC_DECREASING (F/F_max lower than at a slower speed; for a
+    hyperbola also B_rel_e >= 0, with v = 0), value the law's F/F_max (or B_rel_e). Values that
+    are invalid anyway (NaN, infinite, negative) are skipped: an ICE reaching them reports them.
+    """
+    o = pp[4]
+    for q in CONTRACT_Q:
+        for rel in CONTRACT_L:
+            l = rel * ce.l_opt
+            fi = f_isom(l, ce)
+            qf = q * fi
+            if not qf >= CONTRACT_MIN_QF:
+                continue
+            A, B = hill_constants(l, q, ce)
+            if L[L_HAS_HYP]:
+                if call_hyperbola(T[_HYPERBOLA], q, fi, A, B, pp[0], pp[2], o) != OK:
+                    return LAW_RAISED, 0.0, q, l, 0.0
+                Ae = o[0]
+                Be = o[1]
+                if not (Ae > -math.inf and Ae < math.inf and Be > -math.inf and Be < math.inf):
+                    continue
+                if Be >= 0.0:
+                    return ECC_DECREASING, Be, q, l, 0.0
+            prev = -1.0
+            for k in range(len(CONTRACT_V)):
+                v = CONTRACT_V[k] * ce.l_opt * B
+                f, st = ecc_normalised(T, L, v, q, fi, A, B, ce, pp)
+                if st != OK:
+                    return st, 0.0, q, l, v
+                if not (f >= 0.0 and f < math.inf):
+                    continue
+                if k == 0 and not abs(f - qf) <= CONTINUITY_RTOL * qf + CONTINUITY_ATOL * (qf + A):
+                    return ECC_DISCONTINUOUS, f, q, l, v
+                if f < prev - MONOTONE_RTOL * prev:
+                    return ECC_DECREASING, f, q, l, v
+                prev = f
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def series_contract(T, L, ce, pp):
+    """The series element at the grid CONTRACT_SEE (× its slack length) and CONTRACT_DV.
+    Returns (status, value, a, b, 0.0): OK, or SEE_DECREASING (value the SEE force [N] at
+    ℓ_SEE = a, b the slack length: not zero at or below it, or lower than at a shorter length),
+    or SDE_DECREASING (value the SDE force [N] at dv = a with F_CE + F_PEE = b, lower than at a
+    smaller dv; linear damping: value R_SE outside [0, 1]). Invalid values are skipped."""
+    o = pp[4]
+    if call_slack(T[_SLACK], pp[3], o) != OK:
+        return LAW_RAISED, 0.0, 0.0, 0.0, 0.0
+    slack = o[0]
+    if slack > 0.0 and slack < math.inf:
+        prev = 0.0
+        for r in CONTRACT_SEE:
+            l_see = r * slack
+            if call_see(T[_SEE], l_see, pp[3], o) != OK:
+                return LAW_RAISED, 0.0, l_see, slack, 0.0
+            f = o[0]
+            if not (f >= 0.0 and f < math.inf):
+                continue
+            if r <= 1.0:
+                if f > SLACK_FORCE * ce.F_max:
+                    return SEE_DECREASING, f, l_see, slack, 0.0
+            elif f < prev - MONOTONE_RTOL * prev:
+                return SEE_DECREASING, f, l_see, slack, 0.0
+            prev = f
+    if L[L_HAS_DAMP]:
+        if call_damping(T[_DAMPING], pp[0], pp[3], o) != OK:
+            return LAW_RAISED, 0.0, 0.0, 0.0, 0.0
+        R = o[1]
+        if R > -math.inf and R < math.inf and not (R >= 0.0 and R <= 1.0):
+            return SDE_DECREASING, R, 0.0, 0.0, 0.0
+        return OK, 0.0, 0.0, 0.0, 0.0
+    scale = ce.l_opt * ce.B_rel0
+    for fcp in (0.0, ce.F_max):
+        prev = -math.inf
+        for r in CONTRACT_DV:
+            dv = r * scale
+            if call_sde(T[_SDE], dv, fcp, pp[0], pp[3], o) != OK:
+                return LAW_RAISED, 0.0, dv, fcp, 0.0
+            f = o[0]
+            if not (f > -math.inf and f < math.inf):
+                continue
+            if f < prev - MONOTONE_RTOL * abs(prev):
+                return SDE_DECREASING, f, dv, fcp, 0.0
+            prev = f
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def activation_contract(T, L, ce, pp):
+    """The activation at rest: d(state)/dt at the initial state with σ = 0 is zero (within
+    REST_RTOL of the rates with σ = 1). Returns (status, value, index, rate, 0.0): OK, or
+    NOT_AT_REST with the derivative of state ``index`` and the largest rate with σ = 1."""
+    n = L[L_NSTATE]
+    o = pp[4]
+    x0 = offset(o, 0)
+    d0 = offset(o, n)
+    d1 = offset(o, 2 * n)
+    if call_initial(T[_INITIAL], pp[1], x0) != OK:
+        return LAW_RAISED, 0.0, 0.0, 0.0, 0.0
+    if call_derivative(T[_DERIVATIVE], x0, 0.0, ce.l_opt, pp[0], pp[1], d0) != OK:
+        return LAW_RAISED, 0.0, 0.0, 0.0, 0.0
+    if call_derivative(T[_DERIVATIVE], x0, 1.0, ce.l_opt, pp[0], pp[1], d1) != OK:
+        return LAW_RAISED, 0.0, 0.0, 0.0, 0.0
+    scale = 0.0
+    for i in range(n):
+        if abs(d1[i]) > scale:
+            scale = abs(d1[i])
+    for i in range(n):
+        if d0[i] > -math.inf and d0[i] < math.inf and abs(d0[i]) > REST_RTOL * scale:
+            return NOT_AT_REST, d0[i], float(i), scale, 0.0
+    return OK, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def plugin_contract(T, L, ce, pp):
+    """The three role contracts at the parameter values of an ICE (its start): (status, value)
+    of the first violation, or (OK, 0.0)."""
+    st, bad, a, b, c = activation_contract(T, L, ce, pp)
+    if st != OK:
+        return st, bad
+    st, bad, a, b, c = eccentric_contract(T, L, ce, pp)
+    if st != OK:
+        return st, bad
+    st, bad, a, b, c = series_contract(T, L, ce, pp)
+    return st, bad
+
+
+@njit(cache=True)
 def static_residual(T, L, lmtc, l, xp, ce, pp):
     """F_SEE(ℓ_MTC − ℓ) − F_max q(x0, ℓ) F_isom(ℓ) − F_PEE(ℓ) for the state at rest;
     returns (value, status, offending value)."""
@@ -399,6 +584,11 @@ def initial(T, L, lmtc, p, y, res, scr):
         if not (y[i] > -math.inf and y[i] < math.inf):
             res[1] = y[i]
             return BAD_INITIAL
+    # the role contracts at these parameter values (docs/plugins.md, "What musclebench checks")
+    st, bad = plugin_contract(T, L, ce, pp)
+    if st != OK:
+        res[1] = bad
+        return st
     if call_slack(T[_SLACK], pp[3], o) != OK:
         return LAW_RAISED
     hi = lmtc - o[0]

@@ -27,9 +27,9 @@ from .errors import FitError, MusclebenchError
 from .executors import run_tasks
 from .progress import resolve as resolve_progress
 from .fit import criteria
-from .fit.defaults import (AGREE, DEFAULT_MAX_NFEV, DEFAULT_STARTS, DEFAULT_WINDOW,
-                           MAX_STARTS_FACTOR)
-from .fit.optimise import FitResult, extend_fit, fit_problem
+from .fit.defaults import (AGREE, BEHIND_DELTA, DEFAULT_MAX_NFEV, DEFAULT_STARTS,
+                           DEFAULT_WINDOW, MAX_STARTS_FACTOR, POLISH_GAIN, WARM_STARTS)
+from .fit.optimise import FitResult, extend_fit, fit_problem, refine_fit
 from .fit.problem import FitProblem, switching_notes
 from .model.combination import Combination
 from .registry import combinations
@@ -66,6 +66,8 @@ class CompareSettings:
     #: adaptive multi-start budget: at most this many starts per combination (= ``starts``:
     #: no adaptive starts); see :func:`compare`
     max_starts: int = MAX_STARTS_FACTOR * DEFAULT_STARTS
+    #: refine every fit to convergence (no fit stopped as ``behind``), see :func:`compare`
+    exhaustive: bool = False
     #: which fits the adaptive multi-start extends: ``"leading"`` (those that could change the
     #: leading group) or ``"all"``
     extend: str = "leading"
@@ -106,13 +108,15 @@ def fitted_curves(dataset, combination: Combination, settings: CompareSettings,
 
 
 def fit_combination(dataset, combination: Combination, settings: CompareSettings,
-                    start: Optional[Mapping[str, float]] = None) -> FitResult:
+                    start: Optional[Mapping[str, float]] = None,
+                    refine: bool = True) -> FitResult:
     """Fit one combination; every failure becomes a ``failed`` result with its reason.
-    ``start``: start values of start 0 instead of the preset (a warm start)."""
+    ``start``: start values of start 0 instead of the preset (a warm start); ``refine=False``:
+    each start has its first run only (a comparison's first round, see :func:`compare`)."""
     try:
         problem = problem_for(dataset, combination, settings, start)
         res = fit_problem(problem, starts=settings.starts, seed=settings.seed,
-                          max_nfev=settings.max_nfev)
+                          max_nfev=settings.max_nfev, refine=refine)
         if not res.ok and "law code raised" in res.message:  # name where the code came from
             res.message += origin(combination)
         return res
@@ -143,8 +147,8 @@ def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareS
                       relied: bool = False) -> bool:
     """Whether the adaptive multi-start gives ``res`` further starts (see ``AGREE``);
     ``relied``: the verdict rests on it (:func:`musclebench.verdict.relied_on`), so it gets
-    them whatever its distance from the lead."""
-    if not res.ok or res.n_starts >= settings.max_starts or res.k == 0:
+    them whatever its distance from the lead. A fit stopped as ``behind`` gets none."""
+    if not res.ok or res.n_starts >= settings.max_starts or res.k == 0 or res.budget:
         return False
     if res.n_best_converged >= AGREE:
         return False
@@ -152,6 +156,45 @@ def needs_more_starts(res: FitResult, row: Mapping[str, Any], settings: CompareS
         return True
     delta = lead_delta(row)
     return delta is not None and delta <= LEADING_DELTA
+
+
+def refine_combination(dataset, combination: Combination, settings: CompareSettings,
+                       previous: FitResult, warm: Sequence[Mapping[str, float]] = ()
+                       ) -> FitResult:
+    """Refine the open starts of a first-round fit to convergence and run ``warm`` starts
+    (:func:`musclebench.fit.optimise.refine_fit`); a failure keeps the earlier result with the
+    reason appended."""
+    try:
+        problem = problem_for(dataset, combination, settings)
+        return refine_fit(problem, previous, settings.max_nfev, warm)
+    except Exception as exc:  # noqa: BLE001 - keep what was found
+        previous.message = (previous.message + "; " if previous.message else "") + \
+            f"refining failed: {exc}"
+        return previous
+
+
+def behind_by(row: Mapping[str, Any], best: float) -> float:
+    """How far a first-round ranking row is at least behind the best corrected AIC ``best``:
+    its AIC_eff (the naive AIC without N_eff) with its SSE cut by ``POLISH_GAIN``, minus
+    ``best`` — what no refinement of its starts could plausibly win back."""
+    n_eff = row["n_eff"] if row["n_eff"] is not None else row["n"]
+    return n_eff * math.log(POLISH_GAIN * row["sse"] / row["n"]) + 2 * row["k"] - best
+
+
+def warm_values(comb: Combination, results: Mapping[str, FitResult],
+                rows: Sequence[Mapping[str, Any]]) -> list[dict[str, float]]:
+    """The optima of ``comb``'s neighbours (combinations sharing two of its sub-models), the
+    best-ranked first, at most ``WARM_STARTS``: warm starts by qualified parameter name."""
+    out = []
+    for row in rows:
+        other = results.get(row["combination"])
+        if other is None or not other.ok or other.combination == comb.name:
+            continue
+        if sum(a == b for a, b in zip(other.key, comb.key)) == 2:
+            out.append(dict(other.values))
+        if len(out) >= WARM_STARTS:
+            break
+    return out
 
 
 def extend_combination(dataset, combination: Combination, settings: CompareSettings,
@@ -418,6 +461,7 @@ def compare(
     bounds: Optional[Mapping[str, tuple[float, float]]] = None,
     max_starts: Optional[int] = None,
     extend: str = "leading",
+    exhaustive: bool = False,
     max_nfev: int = DEFAULT_MAX_NFEV,
     jobs: int = 1,
     scheduler: Optional[str] = None,
@@ -450,6 +494,14 @@ def compare(
     extend
         ``"leading"`` (default): only those fits get further starts; ``"all"``: every fit does
         (every optimum checked, at more cost).
+    exhaustive
+        Refine every fit to convergence. By default a comparison runs every start once
+        (round 1), then refines — each start until a restart shows it stationary, plus warm
+        starts from the optima of neighbouring combinations (``WARM_STARTS``) — only the fits
+        that can matter for the verdict: those within ``BEHIND_DELTA`` of the best corrected
+        AIC even with their SSE cut by ``POLISH_GAIN``, and the best fit of each sub-model.
+        The others stop after round 1 with ``budget = "behind"`` and the distance in their
+        message (and JSON).
     switching, window, weighting
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
@@ -490,7 +542,7 @@ def compare(
         max_nfev=int(max_nfev),
         bounds=tuple(sorted((n, float(lo), float(hi)) for n, (lo, hi) in (bounds or {}).items())),
         max_starts=int(max_starts) if max_starts is not None else MAX_STARTS_FACTOR * int(starts),
-        extend=extend,
+        extend=extend, exhaustive=bool(exhaustive),
     )
     if settings.extend not in ("leading", "all"):
         raise FitError(f"--extend must be 'leading' or 'all', got {extend!r}")
@@ -560,9 +612,62 @@ def compare(
 
     # Longest first balances the workers; results do not depend on the order.
     pending.sort(key=lambda c: -_cost_estimate(dataset, c))
-    tasks = [(fit_combination, (dataset, comb, settings)) for comb in pending]
+    # Round 1: every start of every fit runs once (refined at once with --exhaustive)
+    tasks = [(fit_combination, (dataset, comb, settings, None, settings.exhaustive))
+             for comb in pending]
     run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost,
               timeout=fit_timeout or None, isolate=isolate, scheduler_timeout=scheduler_timeout)
+    # Round 2: refine the fits that can matter for the verdict, with warm starts from their
+    # neighbours' optima; the rest stop as "behind" (docs/fitting.md, "A budget that follows
+    # the evidence")
+    ranked = rank_rows(list(results.values()))
+    relied = relied_on(ranked)
+    crit = "aic_eff" if ranking_criterion(ranked) == "aic_eff" else "aic"
+    best = min((r[crit] for r in ranked if r["status"] == "ok"), default=math.nan)
+    refine, behind = [], {}
+    for row in ranked:
+        res = results.get(row["combination"])
+        if res is None or not res.ok or row["combination"] in transient:
+            continue
+        if not any(stop == "open" for stop in res.start_stops) and settings.exhaustive:
+            refine.append(by_name[row["combination"]])  # only its warm starts
+            continue
+        if not any(stop == "open" for stop in res.start_stops):
+            continue  # refined before (a resumed run)
+        gap = behind_by(row, best)
+        if not settings.exhaustive and row["combination"] not in relied and gap > BEHIND_DELTA:
+            behind[row["combination"]] = gap
+        else:
+            refine.append(by_name[row["combination"]])
+    if refine:
+        tasks = [(refine_combination, (dataset, c, settings, results[c.name],
+                                       warm_values(c, results, ranked))) for c in refine]
+        before_refine = {c.name: results[c.name] for c in refine}
+
+        def lost_refine(i: int, reason: str) -> FitResult:
+            res = before_refine[refine[i].name]
+            transient.add(res.combination)
+            res.message = (res.message + "; " if res.message else "") + \
+                f"refining lost: {reason}"
+            return res
+
+        total += len(refine)
+        run_tasks(tasks, jobs=jobs, scheduler=scheduler, on_done=done, on_error=lost_refine,
+                  timeout=fit_timeout or None, isolate=isolate,
+                  scheduler_timeout=scheduler_timeout)
+    for name, gap in behind.items():
+        res = results[name]
+        res.start_stops = ["behind" if s == "open" else s for s in res.start_stops]
+        res.budget, res.behind = "behind", float(gap)
+        note = (f"not refined: far behind after its first round (corrected ΔAIC > {gap:.4g} "
+                f"even with its SSE halved, {res.n_starts} starts; --exhaustive refines it)")
+        res.message = (res.message + "; " if res.message else "") + note
+        if fits_dir is not None and name not in transient:
+            write_json(fits_dir / f"{safe_filename(name)}.json", {
+                "fingerprint": fit_fingerprint(dataset_hash, by_name[name], settings),
+                "dataset_sha256": dataset_hash, "dataset_name": dataset.name,
+                "result": res.to_dict(),
+            })
     # adaptive multi-start: further starts where they could change the leading group
     exhausted: set[str] = set()
     while True:

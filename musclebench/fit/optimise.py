@@ -17,7 +17,7 @@ import math
 import time
 import zlib
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import lmfit
 import numpy as np
@@ -56,7 +56,10 @@ REPLACEMENT_DRAWS = 10
 #: ``ABANDON_RATIO``), it was still improving when its restarts ran out (``budget``:
 #: not an optimum), or it failed (``failed``: the optimiser raised, or its final point cannot
 #: be simulated).
-STOPS = ("converged", "abandoned", "budget", "failed")
+#: A start of a comparison's first round (``open``) has had its first run only; one that was not
+#: refined further because its combination was far behind the leaders (``behind``, see
+#: :func:`musclebench.comparison.compare`) keeps that run's end point.
+STOPS = ("converged", "abandoned", "budget", "failed", "open", "behind")
 #: The test that stopped the last run of a start: SciPy's gtol (first-order optimality), ftol
 #: (relative change of the cost), xtol (relative step), both of the last two, the evaluation
 #: budget, or none (a failed start, or nothing to optimise). A start still improving when its
@@ -108,6 +111,14 @@ class FitResult:
     n_eff: float = math.nan  # effective sample size of this fit's residuals
     n_extra_drawn: int = 0  # start points of the adaptive extension consumed so far
     start_sse: list[float] = field(default_factory=list)
+    #: end point of each start (free parameters in ``free`` order; empty for a failed one) and
+    #: its runs of the optimiser so far: what refining an ``open`` start continues from
+    start_x: list[list[float]] = field(default_factory=list)
+    start_runs: list[int] = field(default_factory=list)
+    #: ``"behind"`` when a comparison stopped this fit after its first round because it could
+    #: not matter for the verdict; ``behind`` says by how much (corrected ΔAIC, a lower bound)
+    budget: str = ""
+    behind: float = math.nan
     nfev: int = 0
     seconds: float = 0.0
 
@@ -194,7 +205,7 @@ class FitResult:
         d["sse"] = math.nan if d.get("sse") is None else d["sse"]
         d["start_sse"] = [math.inf if s is None else s for s in d.get("start_sse", [])]
         d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
-        for key in ("n_eff", "stderr_n_eff"):
+        for key in ("n_eff", "stderr_n_eff", "behind"):
             if d.get(key, 0.0) is None:
                 d[key] = math.nan
         if "residual_rho" in d and isinstance(d["residual_rho"], dict):
@@ -304,8 +315,7 @@ def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
 
 
 def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0,
-                max_nfev: int = DEFAULT_MAX_NFEV
-                ) -> FitResult:
+                max_nfev: int = DEFAULT_MAX_NFEV, refine: bool = True) -> FitResult:
     """Fit one problem from ``starts`` seeded starts and keep the best.
 
     Parameters
@@ -319,6 +329,9 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     max_nfev
         Residual evaluations allowed per run of the local optimiser (each Jacobian counts as
         one evaluation in scipy's budget); a start is up to ``1 + RESTARTS`` runs.
+    refine
+        False: each start has its first run only and stays ``open`` (a comparison's first
+        round; :func:`refine_fit` refines them).
 
     Returns
     -------
@@ -328,10 +341,11 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     # One BLAS thread: the Jacobians are tall and thin, and threaded BLAS on top of the
     # process-level parallelism of `compare` is 10-30x slower here (see README, Performance).
     with threadpool_limits(limits=1):
-        return _fit_problem(problem, starts, seed, max_nfev)
+        return _fit_problem(problem, starts, seed, max_nfev, refine)
 
 
-def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> FitResult:
+def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int,
+                 refine: bool = True) -> FitResult:
     comb = problem.combination
     if not problem.free:
         starts = 1
@@ -339,8 +353,41 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     cseed = combination_seed(seed, comb.name)
     run = _Starts(problem, max_nfev)
     run.run_all(list(start_points(problem, starts, cseed)), starts,
-                lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)))
+                lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)),
+                refine=refine)
     return run.result()
+
+
+#: Starts whose end points lie within this relative distance (× max(|x|, bound range 1e-3))
+#: of each other in every parameter are the same point (a warm start is not run twice).
+SAME_POINT_RTOL = 1e-6
+
+
+def refine_fit(problem: FitProblem, previous: FitResult, max_nfev: int,
+               warm: Sequence[Mapping[str, float]] = ()) -> FitResult:
+    """Refine the ``open`` starts of a comparison's first round (``previous``) to convergence,
+    the lowest SSE first, and run ``warm`` starts: the optima of other combinations, by
+    qualified parameter name (parameters they do not have start at this problem's start
+    values; a point equal to one already started from is skipped)."""
+    with threadpool_limits(limits=1):
+        run = _Starts(problem, max_nfev, previous)
+        open_ = [i for i, s in enumerate(run.stops) if s == "open"]
+        for i in sorted(open_, key=lambda i: (run.sse[i], i)):
+            run.finish(run.resume(i))
+        x0 = problem.x0
+        span = problem.upper - problem.lower
+        tried = [np.array(x, dtype=float) for x in run.start_x if len(x) == x0.size]
+        for values in warm:
+            x = np.array([float(values.get(n, v)) for n, v in zip(problem.names, x0)])
+            x = np.clip(x, problem.lower + 1e-9 * span, problem.upper - 1e-9 * span)
+            tol = SAME_POINT_RTOL * np.maximum(np.abs(x), 1e-3 * span)
+            if any(np.all(np.abs(x - t) <= tol) for t in tried):
+                continue
+            tried.append(x)
+            out = run.begin(x)
+            if isinstance(out, _Run):
+                run.finish(out)
+        return run.result()
 
 
 def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int, seed: int,
@@ -403,10 +450,15 @@ class _Starts:
         self.previous = previous
         self.extra_drawn = previous.n_extra_drawn if previous is not None else 0
         self.criteria: list[str] = []
+        self.start_x: list[list[float]] = []
+        self.start_runs: list[int] = []
         if previous is not None:
             self.sse = list(previous.start_sse)
             self.stops = list(previous.start_stops)
             self.criteria = list(previous.start_criteria)
+            n = len(self.sse)
+            self.start_x = (list(previous.start_x) + [[]] * n)[:n]
+            self.start_runs = (list(previous.start_runs) + [0] * n)[:n]
             self.nfev = previous.nfev
             self.rejected = previous.n_rejected
             if not previous.ok:
@@ -473,16 +525,33 @@ class _Starts:
                 run.stop = "abandoned"
             else:
                 self._step(run)
-        self.nfev += run.obj.nfev
-        self.sse[run.index], self.stops[run.index] = run.sse, run.stop
-        self.criteria[run.index] = run.criterion
+        self._store(run)
         return run.stop
 
+    def _store(self, run: "_Run") -> None:
+        """Record ``run`` in its place (its stop, SSE, test, end point and runs)."""
+        self.nfev += run.obj.nfev
+        run.obj.nfev = 0
+        self.sse[run.index], self.stops[run.index] = run.sse, run.stop
+        self.criteria[run.index] = run.criterion
+        self.start_x[run.index] = [float(v) for v in run.x]
+        self.start_runs[run.index] = run.runs
+
+    def resume(self, index: int) -> "_Run":
+        """The ``open`` start ``index`` as a run to refine, from its end point."""
+        x = np.array(self.start_x[index], dtype=float)
+        obj = _Objective(self.problem)
+        obj.best = (self.sse[index], x.copy())
+        return _Run(index, obj, x, sse=self.sse[index], criterion=self.criteria[index],
+                    runs=self.start_runs[index])
+
     def run_all(self, points: "list[np.ndarray]", wanted: int,
-                more: Optional[Callable[[], "list[np.ndarray]"]] = None) -> None:
+                more: Optional[Callable[[], "list[np.ndarray]"]] = None,
+                refine: bool = True) -> None:
         """Begin starts from ``points`` until ``wanted`` starts have begun (``more()``: further
         points once a point is rejected), then refine them, the lowest SSE first, so that
-        starts far behind the best are abandoned early."""
+        starts far behind the best are abandoned early. ``refine=False``: leave them ``open``
+        after their first run (:func:`refine_fit` continues them)."""
         queue, runs, target = list(points), [], len(self.sse) + wanted
         extended = more is None
         while queue and len(self.sse) < target:
@@ -495,7 +564,12 @@ class _Starts:
             if not self.problem.free and self.sse:
                 break
         for run in sorted(runs, key=lambda r: (r.sse, r.index)):
-            self.finish(run)
+            if refine:
+                self.finish(run)
+            else:
+                if not run.stop:
+                    run.stop = "open"
+                self._store(run)
 
     def _best_sse(self) -> float:
         """The lowest SSE so far, the earlier fit's included."""
@@ -508,6 +582,8 @@ class _Starts:
         self.sse.append(sse)
         self.stops.append(stop)
         self.criteria.append(criterion)
+        self.start_x.append([])
+        self.start_runs.append(0)
         return stop
 
     def result(self) -> FitResult:
@@ -517,7 +593,7 @@ class _Starts:
         common = dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
                       n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
                       start_stops=self.stops, start_criteria=self.criteria, nfev=self.nfev,
-                      seconds=seconds,
+                      seconds=seconds, start_x=self.start_x, start_runs=self.start_runs,
                       n_extra_drawn=self.extra_drawn)
         if self.best is None and (prev is None or not prev.ok):
             reason = self.reasons[0] if self.reasons else "no start could be simulated"

@@ -159,7 +159,19 @@ def _fd_tangent_lines(slot: str, n_out: int, fields: dict, scalar: bool) -> list
         lines.append("    o[0] = r0")
     else:
         lines += [f"    o[{k}] = r0[{k}]" for k in range(n_out)]
-    lines += ["    for c in range(nl):", "        big = 0.0", "        dmax = 0.0"]
+    # the largest input at all: a floor for the step when the moved inputs are all tiny (a CE
+    # velocity of 1e-12 m/s at rest, say)
+    alls = []
+    for a in args:
+        kind = _KIND.get(a, "float")
+        if kind == "float":
+            alls.append(f"abs({a})")
+        elif kind in ("ce", "p") and fields[kind]:
+            alls += [f"abs({a}.{f})" for f in fields[kind]]
+        elif kind == "state":
+            alls += [f"abs({a}[{i}])" for i in range(len(fields["state"]))]
+    lines.append(f"    floor = 1e-6 * max(({', '.join(alls) or '1.0'}, 0.0))")
+    lines += ["    for c in range(nl):", "        big = floor", "        dmax = 0.0"]
     plus, minus = [], []
     for a in args:
         kind = _KIND.get(a, "float")

@@ -354,7 +354,7 @@ class Ranking:
 ROW_COLUMNS = ("rank", "combination", "activation", "eccentric", "series", "status", "k", "n",
                "sse", "rmse_N", "aic", "delta_aic", "akaike_weight", "aicc", "bic", "n_eff",
                "aic_eff", "delta_aic_eff", "weight_eff", "bic_eff", "starts_at_best",
-               "converged_at_best", "at_bound", "message")
+               "converged_at_best", "budget", "at_bound", "message")
 
 
 #: The ranking as a reader compares it (the printed table, the notebook's): the criterion it is
@@ -428,6 +428,7 @@ def rank_rows(results: Sequence[FitResult]) -> list[dict[str, Any]]:
                         if r.ok and math.isfinite(n_eff) else None),
             "starts_at_best": f"{r.n_best}/{r.n_starts}" if r.ok else None,
             "converged_at_best": f"{r.n_best_converged}/{r.n_starts}" if r.ok else None,
+            "budget": r.budget or None,
             "at_bound": ", ".join(f"{n} ({b})" for n, b in r.at_bound.items()) if r.ok else None,
             "message": r.message,
         })

@@ -112,6 +112,7 @@ class Verdict:
     cv_agrees: dict[str, bool] = field(default_factory=dict)  # role -> CV best has favoured
     replicates: int = 0               # bootstrap replicates (0: not run)
     agree: int = AGREE                # converged starts at the best a relied-on fit needs
+    behind: list[str] = field(default_factory=list)  # fits stopped far behind (not refined)
 
     def sentences(self) -> list[str]:
         out = [r.sentence() for r in self.roles]
@@ -135,6 +136,12 @@ class Verdict:
                 out.append(s)
             if self.replicates == 0:
                 out.append("bootstrap of the verdict not run (--bootstrap N)")
+            if self.behind:
+                out.append(f"{len(self.behind)} fit{'s' if len(self.behind) > 1 else ''} far "
+                           f"behind after the first round {'were' if len(self.behind) > 1 else 'was'} "
+                           f"not refined ({', '.join(self.behind)}): their weights, already below "
+                           "e^-5 of the best's, are upper bounds; none is the best of a sub-model "
+                           "(--exhaustive refines them)")
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -154,6 +161,7 @@ class Verdict:
                                                 "converged_at_best": n}
                                                for sm, c, n in r.unconverged]}
                       for r in self.roles},
+            "behind": list(self.behind),
             "sentences": self.sentences(),
         }
 
@@ -172,7 +180,8 @@ def verdict(rows: Sequence[dict[str, Any]],
     if not ok:
         return Verdict()
     out = Verdict(n_eff=ok[0]["n_eff"] if ok[0]["n_eff"] is not None else math.nan,
-                  n=int(ok[0]["n"]), agree=int(agree))
+                  n=int(ok[0]["n"]), agree=int(agree),
+                  behind=[r["combination"] for r in ok if r.get("budget") == "behind"])
     corrected = math.isfinite(out.n_eff)  # rank_rows: every row has N_eff, or none has
     key = "weight_eff" if corrected else "akaike_weight"
     relied = relied_on(ok)

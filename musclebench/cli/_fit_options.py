@@ -70,6 +70,10 @@ def add_fit_options(p) -> None:
     p.add_argument("--extend", choices=("leading", "all"), default="leading",
                    help="which fits the adaptive multi-start extends: those within corrected "
                         "dAIC 10 of the best (default) or all")
+    p.add_argument("--exhaustive", action="store_true",
+                   help="refine every fit to convergence (by default a fit far behind the "
+                        "leaders after its first round, that the verdict does not rest on, "
+                        "stops there as 'behind')")
     p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
     p.add_argument("--max-nfev", type=int, default=DEFAULT_MAX_NFEV,
                    help="evaluations per run of the optimiser; a start is up to 5 runs "
@@ -172,6 +176,7 @@ def fit_kwargs(args, dataset=None, combos=None) -> dict[str, Any]:
         fit=as_list(args.fit) or None, fix=held_values(args, dataset, combos),
         bounds=parse_bounds(as_list(args.bounds)),
         max_nfev=args.max_nfev, max_starts=args.max_starts, extend=args.extend,
+        exhaustive=getattr(args, "exhaustive", False),
         jobs=args.jobs if args.jobs is not None else default_jobs(),
         scheduler=args.scheduler, fit_timeout=args.fit_timeout or None,
     )

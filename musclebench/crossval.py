@@ -13,14 +13,17 @@ flexibility rather than physics predicts the unseen one badly. Lengths are told 
 (``l_mtc`` as stored); the data need trials at two lengths at least (:func:`length_folds`).
 
 Cost: one fit per combination and length (run in parallel by the same executors as
-``compare``).
+``compare``). With the comparison's optima given (``starts_from``, as ``compare --cv`` does),
+each fold starts from the combination's optimum on all the data and one seeded random start
+(``CV_STARTS``): one length less moves the optimum little, and the comparison's multi-start
+has already searched the basins.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
-from typing import Any, Callable, Optional, Sequence, Union
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 from .comparison import CompareSettings, fit_combination
 from .errors import FitError, MusclebenchError
@@ -29,7 +32,11 @@ from .fit.optimise import fit_problem
 from .fit.problem import FitProblem
 from .model.combination import Combination
 
-__all__ = ["FoldResult", "CVResult", "cv_fold", "cross_validate", "length_folds"]
+__all__ = ["FoldResult", "CVResult", "cv_fold", "cross_validate", "length_folds", "CV_STARTS"]
+
+#: Starts of a fold's training fit when it starts from the comparison's optimum: that optimum
+#: and one seeded random start.
+CV_STARTS = 2
 
 
 @dataclass
@@ -113,22 +120,29 @@ def length_folds(dataset) -> list[tuple[str, ...]]:
 
 
 def cv_fold(dataset, combination: Combination, held_out: Union[str, Sequence[str]],
-            settings: CompareSettings) -> FoldResult:
+            settings: CompareSettings, start: Optional[Mapping[str, float]] = None
+            ) -> FoldResult:
     """Fit ``combination`` to every trial but ``held_out`` (a trial id, or the ids of the
-    trials at one length); predict ``held_out``."""
+    trials at one length); predict ``held_out``. ``start``: the combination's optimum on all
+    the data, the first of ``CV_STARTS`` starts (else the comparison's own starts)."""
     t0 = time.perf_counter()
     ids = (held_out,) if isinstance(held_out, str) else tuple(held_out)
-    out = _fold(dataset, combination, ids, settings)
+    out = _fold(dataset, combination, ids, settings, start)
     out.seconds = time.perf_counter() - t0
     return out
 
 
 def _fold(dataset, combination: Combination, ids: tuple[str, ...],
-          settings: CompareSettings) -> FoldResult:
+          settings: CompareSettings, start: Optional[Mapping[str, float]] = None
+          ) -> FoldResult:
     held_out = "+".join(ids)
     train = dataset.subset([t.id for t in dataset.trials if t.id not in ids])
     test = dataset.subset(list(ids))
-    res = fit_combination(train, combination, settings)
+    if start is not None:
+        settings = replace(settings, starts=CV_STARTS, max_starts=CV_STARTS)
+        start = {k: v for k, v in start.items() if not k.startswith("switch.")
+                 or k.split(".")[1] not in ids}
+    res = fit_combination(train, combination, settings, start)
     if not res.ok:
         return FoldResult(combination.name, held_out, "failed", f"training fit: {res.message}")
     specs = combination.specs()
@@ -151,15 +165,21 @@ def _fold(dataset, combination: Combination, ids: tuple[str, ...],
 def cross_validate(dataset, combos: Sequence[Combination], settings: CompareSettings,
                    jobs: int = 1, scheduler: Optional[str] = None,
                    progress: Optional[Callable[[int, int, FoldResult], None]] = None,
-                   fit_timeout: Optional[float] = None, isolate: bool = False) -> CVResult:
+                   fit_timeout: Optional[float] = None, isolate: bool = False,
+                   starts_from: Optional[Mapping[str, Mapping[str, float]]] = None
+                   ) -> CVResult:
     """Leave-one-length-out cross-validation of ``combos`` (module docstring).
 
     Folds (:func:`length_folds`) run as independent tasks on the executors of
     :func:`musclebench.comparison.compare` (results do not depend on ``jobs``); a fold whose
-    worker is lost fails with the reason.
+    worker is lost fails with the reason. ``starts_from``: ``{combination: its optimum on all
+    the data}`` (e.g. ``{n: r.values for n, r in ranking.results.items() if r.ok}``), the
+    first start of its folds.
     """
     folds = length_folds(dataset)
-    tasks = [(cv_fold, (dataset, c, ids, settings)) for c in combos for ids in folds]
+    starts_from = starts_from or {}
+    tasks = [(cv_fold, (dataset, c, ids, settings, starts_from.get(c.name)))
+             for c in combos for ids in folds]
     keys = [(c.name, "+".join(ids)) for c in combos for ids in folds]
     def lost(i: int, reason: str) -> FoldResult:
         return FoldResult(keys[i][0], keys[i][1], "failed", reason)

@@ -67,7 +67,9 @@ def run(args) -> int:
         ranking.cv = cross_validate(dataset, combos, ranking.settings, jobs=jobs,
                                     scheduler=args.scheduler,
                                     progress=Progress(len(combos) * len(folds)),
-                                    fit_timeout=args.fit_timeout or None, isolate=True)
+                                    fit_timeout=args.fit_timeout or None, isolate=True,
+                                    starts_from={n: r.values for n, r in
+                                                 ranking.results.items() if r.ok})
     if args.bootstrap:
         from ..bootstrap import BootstrapResult, bootstrap, leading
 
@@ -79,7 +81,9 @@ def run(args) -> int:
             ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
                                           seed=args.seed, jobs=jobs, scheduler=args.scheduler,
                                           progress=Progress(n_fits),
-                                          fit_timeout=args.fit_timeout or None, isolate=True)
+                                          fit_timeout=args.fit_timeout or None, isolate=True,
+                                    starts_from={n: r.values for n, r in
+                                                 ranking.results.items() if r.ok})
         except MusclebenchError as exc:  # keep (and write) the ranking; no verdict is decided
             ranking.bootstrap = BootstrapResult.failed(dataset.name, args.bootstrap, args.seed,
                                                        str(exc))
@@ -93,7 +97,9 @@ def run(args) -> int:
         ranking.subsets = select_subsets(dataset, ranking, combos, args.subsets, jobs=jobs,
                                          scheduler=args.scheduler, output=args.output,
                                          resume=args.resume, progress=Progress(len(combos)),
-                                         fit_timeout=args.fit_timeout or None, isolate=True)
+                                         fit_timeout=args.fit_timeout or None, isolate=True,
+                                    starts_from={n: r.values for n, r in
+                                                 ranking.results.items() if r.ok})
     if args.output:
         from ..report.compare_report import write_compare_outputs
 

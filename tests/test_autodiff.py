@@ -22,7 +22,7 @@ import pytest
 
 import musclebench as mb
 from musclebench.kernel import autodiff
-from musclebench.kernel import equilibrium, status
+from musclebench.kernel import status
 from musclebench.kernel.autodiff import Differentiator, NotDifferentiable, jvp_name, tangent
 from musclebench.kernel.laws import fingerprint, jittable, laws_of
 from musclebench.model import elements
@@ -35,6 +35,8 @@ EXAMPLES = {
         ROOT / "examples/musclebench-asymmetric-activation/src/musclebench_asymmetric_activation",
     "musclebench_tanh_eccentric":
         ROOT / "examples/musclebench-tanh-eccentric/src/musclebench_tanh_eccentric",
+    "musclebench_eyring_series":
+        ROOT / "examples/musclebench-eyring-series/src/musclebench_eyring_series",
 }
 
 
@@ -53,7 +55,7 @@ def _example(module: str):
 
 
 def _submodels():
-    """(role, sub-model) of every built-in and of the two example plugins."""
+    """(role, sub-model) of every built-in and of the three example plugins."""
     reg = get_registry()
     out = []
     for role in ("activation", "eccentric", "series"):
@@ -63,6 +65,7 @@ def _submodels():
     out.append(("activation", _example("musclebench_asymmetric_activation")
                 .AsymmetricActivation()))
     out.append(("eccentric", _example("musclebench_tanh_eccentric").TanhEccentric()))
+    out.append(("series", _example("musclebench_eyring_series").EyringSeries()))
     return out
 
 
@@ -134,6 +137,10 @@ def _points(role, sub, f, params, rng, n=24):
                 args.append(l0 * rng.uniform(lo, hi))
             elif name == "v":
                 args.append(rng.uniform(1e-3, 0.5))  # eccentric laws: lengthening, v > 0
+            elif name == "dv":
+                args.append(rng.uniform(-0.3, 0.3))  # SEE elongation rate, both signs
+            elif name == "f_ce_pee":
+                args.append(rng.uniform(1.0, 40.0))
             elif name == "q":
                 args.append(rng.uniform(0.02, 1.0))
             elif name == "qf":
@@ -940,84 +947,6 @@ def test_namespace_template_functions_and_laws_bound_by_name():
         assert out == primal(*args)
 
 
-def _stub_force(v, q, fisom, a_rel, b_rel, ce, p):
-    return 0.0
-
-
-def _stub_hyperbola(q, fisom, a_rel, b_rel, ce, p):
-    return 0.0, 0.0
-
-
-def _kernel_namespace(ecc, ser):
-    """A module namespace like the kernel compiler's: the template functions of equilibrium.py
-    defined in it, the laws bound under their kernel names, the flags and status codes."""
-    import types
-
-    ns = dict(vars(equilibrium))
-    ns.update({k: v for k, v in vars(status).items() if k.isupper()})
-    for k, v in list(ns.items()):
-        if isinstance(v, types.FunctionType) and v.__globals__ is vars(equilibrium):
-            ns[k] = types.FunctionType(v.__code__, ns, k, v.__defaults__)
-    ecc_laws, ser_laws = laws_of(ecc), laws_of(ser)
-    ns.update(f_isom=elements.f_isom, f_pee=elements.f_pee,
-              hill_constants=elements.hill_constants, see_force=ser_laws["see_force"],
-              ecc_hyperbola=ecc_laws["hyperbola"] or _stub_hyperbola,
-              ecc_force=ecc_laws["force"] or _stub_force,
-              HAS_HYPERBOLA=ecc_laws["hyperbola"] is not None,
-              HAS_DAMPING=ser_laws["damping"] is not None)
-    return ns
-
-
-@pytest.mark.parametrize("ecc", ["haeufle2014", "exponential"])
-def test_real_template_ce_force_at_in_a_kernel_namespace(ecc):
-    """equilibrium.ce_force_at, differentiated with the laws resolved by their bound names, on
-    both sides of v = 0 (core hyperbola, eccentric branch), also compiled by numba."""
-    reg = get_registry()
-    sub = reg.get("eccentric", ecc)
-    params = _params("eccentric", sub)
-    ce, pe = record(params.ce), record(params.eccentric)
-    ns = _kernel_namespace(sub, reg.get("series", "haeufle2014"))
-    law = ns["ce_force_at"]
-    t = Differentiator(ns).tangent(law)
-    rng = np.random.default_rng(5)
-    compiled = jittable(t, numba.njit, {})
-    for v in (-0.08, -0.01, 0.02, 0.3):
-        args = (v, 0.8, 0.9, 0.08, 0.9, ce, pe)
-        dirs = tuple(_direction(a, rng) for a in args)
-
-        def force(*a):
-            return law(*a)[0]
-
-        out, out_d = t(*args, *dirs)
-        assert out == law(*args) and out[1] == status.OK
-        fd = central_difference(force, args, dirs)[0]
-        assert abs(out_d[0] - fd) <= 1e-7 * max(abs(out[0]), abs(fd))
-        out_c, d_c = compiled(*args, *dirs)
-        assert out_c == out and d_c[0] == pytest.approx(out_d[0], rel=1e-13)
-
-
-def test_hyperbola_root_template_matches_differences():
-    """equilibrium.hyperbola_root (closed-form CE velocity), damped and undamped: the dmax == 0
-    test is an equality of differentiated values."""
-    ns = _kernel_namespace(get_registry().get("eccentric", "haeufle2014"),
-                           get_registry().get("series", "haeufle2014"))
-    law = ns["hyperbola_root"]
-    t = Differentiator(ns).tangent(law)
-    rng = np.random.default_rng(9)
-    for dmax in (60.0, 0.0):
-        args = (0.08, 0.9, -1.0, 0.5, 10.0, 2.0, 30.0, 0.015, dmax, 0.01)
-        for _ in range(3):
-            dirs = tuple(_direction(a, rng) for a in args)
-
-            def v(*a):
-                return law(*a)[0]
-
-            out, out_d = t(*args, *dirs)
-            assert out == law(*args) and out[1] is True
-            fd = central_difference(v, args, dirs)[0]
-            assert abs(out_d[0] - fd) <= 1e-6 * abs(fd), (dmax, out_d, fd)
-
-
 # ---- hooks for the kernel compiler ----------------------------------------------------------------------
 def test_generated_source_is_inspectable_and_fingerprinted():
     t = tangent(elements.f_isom)
@@ -1160,3 +1089,271 @@ def test_primal_subexpressions_are_computed_once():
         law_src = inspect.getsource(f)
         jvp_src = tangent(f).__musclebench_source__
         assert jvp_src.count(called) == law_src.count(name) > 0, (f, name)
+
+
+# ---- vector (multi-lane) tangents ---------------------------------------------------------------
+def _kind(name, value):
+    """The vector-tangent kind of an argument: records, tuples, floats; ints and sigma
+    inactive."""
+    if name == "sigma" or isinstance(value, (bool, int, np.integer)):
+        return None
+    if isinstance(value, tuple) and hasattr(value, "_fields"):
+        return autodiff.record_kind(value._fields)
+    if isinstance(value, tuple):
+        return ("tuple", tuple(_kind(name, v) for v in value))
+    return "float"
+
+
+def _lay_out(kind, row):
+    """(rows structure the vector tangent takes, next free row) for an argument of ``kind``."""
+    if kind is None:
+        return 0, row
+    if kind == "float":
+        return row, row + 1
+    if kind[0] == "record":
+        return row, row + len(kind[1])
+    rows = []
+    for k in kind[1]:
+        r, row = _lay_out(k, row)
+        rows.append(r)
+    return tuple(rows), row
+
+
+def _lane(value, kind, rows, W, ldw, c):
+    """Lane c of an argument's tangent, as the scalar tangent takes it."""
+    if kind is None:
+        return 0.0 if not isinstance(value, tuple) else value
+    if kind == "float":
+        return float(W[rows * ldw + c])
+    if kind[0] == "record":
+        return type(value)(*[float(W[(rows + i) * ldw + c]) for i in range(len(kind[1]))])
+    return tuple(_lane(v, k, r, W, ldw, c) for v, k, r in zip(value, kind[1], rows))
+
+
+def vector_run(f, args, kinds=None, nl=6, lanes=None, seed=0, fn=None, vt=None):
+    """Run the vector tangent of ``f`` at ``args`` with ``nl`` lanes: random tangents, lane 0
+    all zero, ``lanes`` {lane: {argument index: tangent}} overriding; NaN in every row the
+    tangent must write. Returns (result, vector tangent, workspace, rows, output rows)."""
+    names = list(inspect.signature(f).parameters)
+    kinds = kinds if kinds is not None else [_kind(n, a) for n, a in zip(names, args)]
+    vt = vt if vt is not None else autodiff.vector_tangent(f, kinds)
+    rows, r = [], 1
+    for k in kinds:
+        x, r = _lay_out(k, r)
+        rows.append(x)
+    n_in = r
+    outs = list(range(r, r + vt.n_out))
+    tmp = r + vt.n_out
+    ldw = nl + 3  # lanes beyond nl must stay untouched
+    W = np.zeros((tmp + vt.tmp_rows + 2) * ldw)
+    rng = np.random.default_rng(seed)
+    W[ldw:n_in * ldw] = rng.uniform(-1.0, 1.0, (n_in - 1) * ldw)
+    W[ldw:n_in * ldw:ldw] = 0.0
+    for c, given in (lanes or {}).items():
+        for i, value in given.items():
+            for row, v in zip(np.atleast_1d(rows[i]).ravel(), np.atleast_1d(value).ravel()):
+                W[row * ldw + c] = v
+    W[n_in * ldw:] = np.nan
+    untouched = W.reshape(-1, ldw)[:, nl:].copy()
+    out = (fn or vt.function)(*args, *rows, W, ldw, nl, tmp, *outs)
+    assert np.array_equal(W.reshape(-1, ldw)[:, nl:], untouched, equal_nan=True)
+    return out, vt, W, rows, outs, kinds, ldw
+
+
+def assert_lanes_match_scalar(f, args, kinds=None, nl=6, lanes=None, seed=0, fn=None, vt=None,
+                              scalar=None, rtol=1e-12):
+    """Every lane of the vector tangent against the scalar tangent along that lane's
+    direction (NaN where it gives NaN), and the primal bit for bit the function's."""
+    out, vt, W, rows, outs, kinds, ldw = vector_run(f, args, kinds, nl, lanes, seed, fn, vt)
+    want = f(*args)
+    assert _flat(out) == _flat(want) and type(out) is type(want)
+    names = list(inspect.signature(f).parameters)
+    t = scalar or tangent(f, inactive=[n for n, k in zip(names, kinds) if k is None])
+    got = np.array([[W[o * ldw + c] for c in range(nl)] for o in outs])
+    ref = []
+    for c in range(nl):
+        dirs = [_lane(a, k, r, W, ldw, c) for a, k, r in zip(args, kinds, rows)]
+        o, d = t(*args, *dirs)
+        ref.append(_flat(d))
+    ref = np.array(ref, dtype=float).T
+    assert got.shape == ref.shape
+    scale = np.nanmax(np.abs(np.where(np.isfinite(ref), ref, 0.0)), axis=1, keepdims=True)
+    both_nan = np.isnan(got) & np.isnan(ref)
+    with np.errstate(invalid="ignore"):
+        ok = both_nan | (got == ref) | (np.abs(got - ref) <= rtol * scale)
+    assert ok.all(), (f.__qualname__, got, ref)
+    return got, ref
+
+
+VECTOR_CASES = [
+    (arith, (1.3, 0.8)), (powers, (1.7, 2.3)), (branches, (2.0, Rec(3.0, 5.0))),
+    (branches, (0.5, Rec(3.0, 5.0))), (branches, (-0.5, Rec(3.0, 5.0))),
+    (branches, (-2.0, Rec(3.0, 5.0))), (lazy, (-1.0,)), (lazy, (2.0,)),
+    (lazy_nested, (0.0, -2.0)), (lazy_nested, (2.0, 4.0)), (guarded_division, (0.0,)),
+    (guarded_division, (2.0,)), (for_loop, (1.3, 3)), (newton_sqrt, (2.0,)),
+    (break_continue, (1.5,)), (augmented, (1.7,)), (tuples, ((2.0, 3.0, 5.0), 1)),
+    (records, (Rec(2.0, 3.0), 4.0)), (lookup, (0.3,)), (builtins_, (1.6, 0.9)),
+    (builtins_, (0.2, 0.1)), (builtins_, (0.9, 0.9)), (math_all, (0.4,)), (raises, (4.0,)),
+    (fast_square, (1.3, 2.0)), (fast_square_ne, (1.3, 2.0)), (fast_square, (1.3, 2.5)),
+    (pow_const, (0.0,)), (pow_const, (0.7,)), (pow_var, (-2.0, 2.0)), (pow_var, (0.0, 2.0)),
+    (pow_var, (1.5, 2.0)), (roots, (0.0,)), (roots, (0.3,)), (table_to_helper, (1.5,)),
+    (reassigns_inactive, (2.0, 3.0)),
+]
+
+
+@pytest.mark.parametrize("f,args", VECTOR_CASES,
+                         ids=[f"{f.__name__}{args}" for f, args in VECTOR_CASES])
+def test_vector_tangent_lanes_match_the_scalar_tangent(f, args):
+    """Every construct of the scalar generator, uncompiled: each lane equals the scalar
+    tangent along its direction (lane 0 a zero direction: no NaN from a safe rule there),
+    the primal is bit for bit the function's, and lanes past ``nl`` are never touched."""
+    assert_lanes_match_scalar(f, args)
+
+
+def swap(x, y):
+    a, b = x * 2.0, y * 3.0
+    for _ in range(3):
+        a, b = b, a
+    return a - b
+
+
+def loop_carried(x, n):
+    s = x
+    t = 0.0
+    for i in range(n):
+        t = s
+        s = s * x + t
+    return s, t
+
+
+def test_vector_tangent_swaps_and_loop_carried_variables():
+    """Values read before they are overwritten (a, b = b, a), a variable assigned zero then
+    differentiated values in a loop, one read before its reassignment."""
+    assert_lanes_match_scalar(swap, (1.2, 0.7))
+    assert_lanes_match_scalar(loop_carried, (1.1, 4))
+
+
+@pytest.mark.parametrize("f,args", [(fast_square, (1.3, 2.0)), (fast_square_ne, (1.3, 2.0)),
+                                    (guarded_division, (0.0,))])
+def test_vector_tangent_equality_rule_lane_by_lane(f, args):
+    """The == rule per lane: lanes that keep the equality take the branch taken, lanes that
+    leave it the generic path; all keep, all leave and mixed (recomputed lane by lane)."""
+    n = len(args)
+    last = n - 1  # the exponent (or x of the guarded division) moves in the "leave" lanes
+    keep = {c: {last: 0.0} for c in range(4)}
+    leave = {c: {last: 1.0 + c} for c in range(4)}
+    mixed = {0: {last: 0.0}, 1: {last: 1.0}, 2: {last: 0.0}, 3: {last: -2.0}}
+    for lanes in (keep, leave, mixed):
+        got, ref = assert_lanes_match_scalar(f, args, nl=4, lanes=lanes)
+    vt = autodiff.vector_tangent(f, [_kind("", a) for a in args])
+    assert "for _ad_c in range(_ad_nl):" in vt.source  # the lane-by-lane rerun exists
+
+
+def test_vector_tangent_hand_values():
+    """Closed forms: d(x³ + xʸ)/dx, /dy in two lanes, at once."""
+    x, y = 1.7, 2.3
+
+    def f(x, y):
+        return x ** 3 + x ** y
+
+    out, vt, W, rows, outs, kinds, ldw = vector_run(
+        f, (x, y), nl=2, lanes={0: {0: 1.0, 1: 0.0}, 1: {0: 0.0, 1: 1.0}})
+    assert out == f(x, y)
+    assert W[outs[0] * ldw] == pytest.approx(3 * x ** 2 + y * x ** (y - 1), rel=1e-14)
+    assert W[outs[0] * ldw + 1] == pytest.approx(math.log(x) * x ** y, rel=1e-14)
+
+
+@pytest.mark.parametrize("role,sub,lname,f", LAW_CASES)
+def test_vector_tangent_of_every_law_matches_its_scalar_tangent(role, sub, lname, f):
+    """Every law of the built-ins, the example plugins and the core, at points spanning its
+    branches: lanes against the scalar tangent, primal bit for bit."""
+    params = _params(role, sub) if sub is not None else _params("series", get_registry().get(
+        "series", "haeufle2014"))
+    rng = np.random.default_rng(zlib.crc32(f"v:{role}:{getattr(sub, 'name', '')}.{lname}"
+                                           .encode()))
+    names = list(inspect.signature(f).parameters)
+    pts = _points(role, sub, f, params, rng, n=8)
+    vt = autodiff.vector_tangent(f, [_kind(n, a) for n, a in zip(names, pts[0])])
+    for i, args in enumerate(pts):
+        assert_lanes_match_scalar(f, args, vt=vt, seed=i)
+
+
+@pytest.mark.parametrize("f,args,lanes", [
+    (tuples, ((2.0, 3.0, 5.0), 1), None), (lookup, (0.3,), None), (swap, (1.2, 0.7), None),
+    (loop_carried, (1.1, 4), None), (roots, (0.0,), None),
+    (fast_square, (1.3, 2.0), {0: {1: 0.0}, 1: {1: 1.0}, 2: {1: 0.0}})],
+    ids=["tuples", "lookup", "swap", "loop_carried", "roots", "fast_square-mixed"])
+def test_vector_tangent_compiles_with_numba_and_agrees(f, args, lanes):
+    """Compiled by numba as the kernel compiles a law (jittable): the same lanes as uncompiled
+    (tuples indexed at run time, lookup tables, loops, safe rules, the == rule recomputing
+    mixed lanes one by one), the primal bit for bit. The laws' vector tangents are compiled
+    and checked in their wrappers (tests/test_sensitivities.py)."""
+    names = list(inspect.signature(f).parameters)
+    vt = autodiff.vector_tangent(f, [_kind(n, a) for n, a in zip(names, args)])
+    compiled = jittable(vt.function, numba.njit, {})
+    out_c, _, W_c, *_ = vector_run(f, args, nl=3, lanes=lanes, vt=vt, fn=compiled)
+    out_p, _, W_p, *_ = vector_run(f, args, nl=3, lanes=lanes, vt=vt)
+    assert _flat(out_c) == _flat(jittable(f, numba.njit, {})(*args)) == _flat(out_p)
+    assert W_c == pytest.approx(W_p, rel=1e-13, abs=1e-300, nan_ok=True)
+
+
+def test_vector_tangent_of_template_hyperbola_root_and_force():
+    """The kernel template's closed-form CE velocity (template.hyperbola_root: its dmax == 0
+    test compares differentiated values, the == rule) and the hyperbola force, damped and
+    undamped, lanes keeping and leaving dmax = 0, against the scalar tangent and central
+    differences."""
+    from musclebench.kernel import template
+
+    root, force = template.hyperbola_root, template.hyperbola_force
+    kinds = ["float", "float", None] + ["float"] * 7
+    rng = np.random.default_rng(9)
+    for dmax in (60.0, 0.0):
+        args = (0.08, 0.9, -1.0, 0.5, 10.0, 2.0, 30.0, 0.015, dmax, 0.01)
+        lanes = {1: {8: 0.0}, 2: {8: 1.0}, 3: {8: 0.0}}  # dmax kept / moved
+        got, ref = assert_lanes_match_scalar(root, args, kinds=kinds, nl=4, lanes=lanes)
+        out, vt, W, rows, outs, _, ldw = vector_run(root, args, kinds=kinds, nl=4, lanes=lanes)
+        assert out == root.py_func(*args) and out[1] is True
+        for c in range(1, 4):
+            dirs = tuple(0.0 if k is None else W[r * ldw + c] for k, r in zip(kinds, rows))
+
+            def v(*a):
+                return root.py_func(*a)[0]
+
+            fd = central_difference(v, args, dirs)[0]
+            assert abs(W[outs[0] * ldw + c] - fd) <= 1e-6 * abs(fd), (dmax, c)
+    fargs = (-0.02, 0.5, 0.3, 0.9, 1000.0, 0.015)
+    assert_lanes_match_scalar(force, fargs, kinds=["float"] * 6)
+
+
+def recursive(x, n):
+    return _ipow(x, n)
+
+
+def test_vector_tangent_refuses_recursion_and_unknown_structures():
+    """A recursive helper (the workspace could not be bounded) and a tuple slice with computed
+    bounds: NotDifferentiable, naming the function."""
+    with pytest.raises(NotDifferentiable, match=r"_ipow.*recursion"):
+        autodiff.vector_tangent(recursive, ["float", None])
+
+    def computed_slice(x, i):
+        return x[i:][0]
+
+    with pytest.raises(NotDifferentiable, match="computed bounds"):
+        autodiff.vector_tangent(computed_slice, [autodiff.tuple_kind(3), None])
+    with pytest.raises(NotDifferentiable, match="gamma"):
+        autodiff.vector_tangent(uses_unknown, ["float"])
+    with pytest.raises(ValueError, match="kind"):
+        autodiff.vector_tangent(arith, ["float", "text"])
+
+
+def test_vector_tangent_preaccumulates_a_chain_into_one_loop():
+    """Lean code: f_isom (a chain of seven operations on the length and four parameters) writes
+    one row per call, its result, in one loop over the lanes (the partials multiplied in
+    scalars before it); an inactive argument costs nothing."""
+    ce_kind = autodiff.record_kind(elements.CEParameters.model_fields)
+    vt = autodiff.vector_tangent(elements.f_isom, ["float", ce_kind], out="float")
+    body = vt.source.split("def vt_f_isom_lanes")[0]
+    assert body.count("for _ad_c in range(") == 2  # one per branch (the two limbs)
+    assert vt.tmp_rows == 0
+    vt2 = autodiff.vector_tangent(elements.f_isom, [None, ce_kind], out="float")
+    assert "l_ce_r *" not in vt2.source  # no tangent of the inactive length is read

@@ -126,7 +126,8 @@ import numpy as np
 from ..errors import MusclebenchError
 from ..model.elements import power
 
-__all__ = ["Differentiator", "GENERATOR_VERSION", "NotDifferentiable", "jvp_name", "tangent"]
+__all__ = ["Differentiator", "GENERATOR_VERSION", "NotDifferentiable", "VectorTangent", "jvp_name",
+           "record_kind", "tangent", "tuple_kind", "vector_tangent"]
 
 #: Changes whenever this generator's source changes; the kernel compiler puts it into the hash
 #: of a kernel whose code contains generated tangents.
@@ -209,23 +210,36 @@ def tangent(func: Callable, namespace: Optional[MutableMapping[str, object]] = N
     return Differentiator(namespace).tangent(func, name=name, inactive=inactive)
 
 
-def _power_jvp(x: float, n: float, x_d: float, n_d: float) -> tuple[float, float]:
-    """Tangent of :func:`musclebench.model.elements.power`, written by hand: that of ``x ** n``
-    (what the generated tangent gives by the == rule, at a fraction of its compile time)."""
+def _power_partials(x: float, n: float) -> tuple[float, float, float]:
+    """:func:`musclebench.model.elements.power` and its partial derivatives, written by hand:
+    those of ``x ** n`` (what the generated tangent gives by the == rule, at a fraction of its
+    compile time). Returns (y, dy/dx, dy/dn); a partial that is infinite or undefined (NaN)
+    counts only where its direction is non-zero (see :data:`CUSTOM_PARTIALS`)."""
     y = power(x, n)
     if x != 0.0:
-        d = n * (y / x) * x_d
-    elif x_d == 0.0 or n > 1.0 or n == 0.0:
-        d = 0.0
+        dx = n * (y / x)
+    elif n > 1.0 or n == 0.0:
+        dx = 0.0
     elif n == 1.0:
-        d = x_d
+        dx = 1.0
     else:
-        d = x_d * math.inf
+        dx = math.inf
+    if x > 0.0:
+        dn = math.log(x) * y
+    elif y != 0.0:
+        dn = math.nan
+    else:
+        dn = 0.0
+    return y, dx, dn
+
+
+def _power_jvp(x: float, n: float, x_d: float, n_d: float) -> tuple[float, float]:
+    """Tangent of :func:`musclebench.model.elements.power` from its hand-written partial
+    derivatives (:func:`_power_partials`)."""
+    y, dx, dn = _power_partials(x, n)
+    d = dx * x_d if x_d != 0.0 else 0.0
     if n_d != 0.0:
-        if x > 0.0:
-            d += math.log(x) * y * n_d
-        elif y != 0.0:
-            d = math.nan
+        d += dn * n_d
     return y, d
 
 
@@ -233,6 +247,10 @@ def _power_jvp(x: float, n: float, x_d: float, n_d: float) -> tuple[float, float
 #: helpers called so often that their generated tangent's compile time matters.
 CUSTOM_TANGENTS: dict[Callable, Callable] = {power: _power_jvp}
 _power_jvp.__musclebench_primal__ = power  # type: ignore[attr-defined]
+#: The same helpers' primal and partial derivatives, ``f(args) -> (out, d out/d arg1, …)``, for
+#: the vector tangents (one source for both): a term counts only where its argument's tangent
+#: is non-zero, so an infinite or undefined partial never turns a zero direction into NaN.
+CUSTOM_PARTIALS: dict[Callable, Callable] = {power: _power_partials}
 
 
 def _plain(obj: object) -> Optional[types.FunctionType]:
@@ -430,7 +448,48 @@ class Differentiator:
             raise RuntimeError(f"{name} is still being differentiated")
         return fn  # type: ignore[return-value]
 
+    def vector(self, func: Callable, kinds: Iterable[object], out: object = None
+               ) -> "VectorTangent":
+        """The vector tangent of ``func`` (see :func:`vector_tangent`)."""
+        if self.namespace is not None:
+            raise ValueError("vector tangents are generated without a namespace")
+        plain = _plain(func)
+        if plain is None:
+            raise NotDifferentiable(getattr(func, "__qualname__", repr(func)),
+                                    "not a Python function (nor a numba dispatcher of one)")
+        kinds = tuple(_normal_kind(k) for k in kinds)
+        if out is None:
+            shape = None
+        elif out == FLOAT:
+            shape = LEAF
+        elif isinstance(out, int) and not isinstance(out, bool) and out >= 1:
+            shape = (LEAF,) * out
+        else:
+            raise ValueError(f"out must be None, 'float' or a number of outputs, not {out!r}")
+        vf = self._vector(plain, kinds, shape)
+        return _vector_entry(vf, self)
+
     # -- memoised generation --------------------------------------------------------------------
+    def _vector(self, plain: types.FunctionType, kinds: tuple, shape: object
+                ) -> "_VectorFunction":
+        key = ("v", id(plain), kinds, shape)
+        got = self._memo.get(key)
+        if isinstance(got, _Pending):
+            raise NotDifferentiable(_qualified(plain), "it calls itself (recursion): a vector "
+                                    "tangent needs a bounded workspace",
+                                    plain.__code__.co_filename, plain.__code__.co_firstlineno)
+        if got is not None:
+            return got  # type: ignore[return-value]
+        self._memo[key] = _Pending()
+        self._keep.append(plain)
+        try:
+            vf = _VectorGenerator(self, plain, kinds, shape).build_vector()
+        except BaseException:
+            del self._memo[key]
+            raise
+        self._memo[key] = vf
+        return vf
+
     def _is_template(self, plain: types.FunctionType) -> bool:
         return self.namespace is not None and any(plain.__globals__ is g
                                                   for g in self._template_globals)
@@ -1072,8 +1131,15 @@ class _Generator:
         a, ad = self.expr(node.left)
         b, bd = self.expr(node.right)
         t = self.tmp()
+        prim = f"{_par(a)} {_OPS[type(node.op)]} {_par(b)}"
+        d, bad = self.binop_rule(node, a, ad, b, bd, t)
+        return self.emit_op(t, prim, d, bad)
+
+    def binop_rule(self, node: ast.BinOp, a: str, ad: Optional[str], b: str,
+                   bd: Optional[str], t: str) -> tuple[Optional[str], Optional[str]]:
+        """The derivative rule of ``t = a <op> b``: (tangent of t from the operands' tangents
+        ``ad``, ``bd`` (None: zero), where the operation leaves its domain)."""
         op = type(node.op)
-        prim = f"{_par(a)} {_OPS[op]} {_par(b)}"
         bad = None
         A, B = _par(a), _par(b)
         Ad = _par(ad) if ad is not None else None
@@ -1120,7 +1186,7 @@ class _Generator:
             bad = self._pow_domain(A, B, node.right)
         else:  # pragma: no cover - zero operators are inactive
             raise _Unsupported(node, f"the operator {_OPS[op]}")
-        return self.emit_op(t, prim, d, bad)
+        return d, bad
 
     def emit_op(self, t: str, prim: str, d: Optional[str], bad: Optional[str]
                 ) -> tuple[str, Optional[str]]:
@@ -1213,6 +1279,14 @@ class _Generator:
             raise _Unsupported(node, "a starred argument")
         t = self.tmp()
         prim = f"{func}({', '.join(p for p, _ in args)})"
+        d, bad = self.call_rule(kind, value, node, args, t)
+        return self.emit_op(t, prim, d, bad)
+
+    def call_rule(self, kind: str, value: object, node: ast.Call,
+                  args: list[tuple[str, Optional[str]]], t: str
+                  ) -> tuple[Optional[str], Optional[str]]:
+        """The derivative rule of ``t = f(args)`` for a function with a rule (``kind``):
+        (tangent of t from the arguments' tangents (None: zero), where f leaves its domain)."""
         n = len(args)
         label = ast.unparse(node.func)
         if kind == "log" and n == 2:
@@ -1223,15 +1297,14 @@ class _Generator:
             u, d = args[0]
             rule = _UNARY_RULES[kind].format(u=_par(u), t=t, d=_par(d))  # type: ignore[arg-type]
             domain = _DOMAINS.get(kind)
-            return self.emit_op(t, prim, rule, f"not ({domain.format(u=_par(u))})"
-                                if domain else None)
+            return rule, f"not ({domain.format(u=_par(u))})" if domain else None
         if kind in ("min", "max"):
             if n == 1:
                 raise _Unsupported(node, f"{label} of a differentiated tuple (list the "
                                    "arguments)")
             if value is not min and value is not max and n != 2:
                 raise _Unsupported(node, f"{label} with {n} arguments")
-            return self.emit_op(t, prim, self.minmax(t, args), None)
+            return self.minmax(t, args), None
         if n != 2:
             raise _Unsupported(node, f"{label} with {n} arguments")
         (a, ad), (b, bd) = args
@@ -1240,26 +1313,25 @@ class _Generator:
         Bd = _par(bd) if bd is not None else None
         if kind == "pow":
             d = self.pow_tangent(A, Ad, B, Bd, node.args[1], t)
-            return self.emit_op(t, prim, d, self._pow_domain(A, B, node.args[1]))
+            return d, self._pow_domain(A, B, node.args[1])
         if kind == "log2args":  # log(u, base) = log(u) / log(base)
             parts = []
             if Ad is not None:
                 parts.append(_safe_div(Ad, A))
             if Bd is not None:
                 parts.append(f"-({t} * {_safe_div(Bd, B)})")
-            return self.emit_op(t, prim, f"({' + '.join(parts)}) / _ad_math.log({B})",
-                                f"not ({A} > 0 and {B} > 0 and {B} != 1)")
+            return (f"({' + '.join(parts)}) / _ad_math.log({B})",
+                    f"not ({A} > 0 and {B} > 0 and {B} != 1)")
         if kind == "atan2":  # t = atan2(y, x): (x y' - y x') / (x² + y²)
             terms = ([f"{B} * {Ad}"] if Ad else []) + ([f"-({A} * {Bd})"] if Bd else [])
-            return self.emit_op(t, prim, _safe_div(f"({' + '.join(terms)})",
-                                                   f"({A} * {A} + {B} * {B})"), None)
+            return _safe_div(f"({' + '.join(terms)})", f"({A} * {A} + {B} * {B})"), None
         if kind == "hypot":  # t = hypot(x, y): (x x' + y y') / t
             terms = ([f"{A} * {Ad}"] if Ad else []) + ([f"{B} * {Bd}"] if Bd else [])
-            return self.emit_op(t, prim, _safe_div(f"({' + '.join(terms)})", t), None)
+            return _safe_div(f"({' + '.join(terms)})", t), None
         if kind == "copysign":  # the magnitude's tangent, negated where the sign flips
             d = None if Ad is None else (f"({Ad} if _ad_math.copysign(1.0, {A}) == "
                                          f"_ad_math.copysign(1.0, {t}) else -{Ad})")
-            return self.emit_op(t, prim, d, None)
+            return d, None
         raise _Unsupported(node, f"{label}: no derivative rule")  # pragma: no cover
 
     @staticmethod
@@ -1402,7 +1474,7 @@ class _Generator:
         def operand(i: int) -> tuple[str, Optional[str]]:
             if need[i]:
                 p, d = self.expr(operands[i])
-                return p, d if d is not None else _zsrc(self.zero_of(operands[i]))
+                return p, self.compared_tangent(d, operands[i])
             return self.verbatim(operands[i]), None
 
         values.append(operand(0))
@@ -1420,13 +1492,22 @@ class _Generator:
             self.line(f"{c} = {_par(p)} {opsrc} {_par(q)}")
             if isinstance(op, (ast.Eq, ast.NotEq)) and (self.active(operands[i]) or
                                                          self.active(operands[i + 1])):
-                neg = "" if isinstance(op, ast.Eq) else "not "
-                self.line(f"if {neg}{c} and {_par(pd)} != {_par(qd)}:")  # type: ignore
-                with self.block():
-                    self.line(f"{c} = {'False' if isinstance(op, ast.Eq) else 'True'}")
-                    self.line(f"{self.brk} = True")
+                self.leave_test(c, pd, qd, isinstance(op, ast.Eq))
         self.indent -= depth
         return c
+
+    def compared_tangent(self, d, node: ast.AST):
+        """The tangent of an operand of an equality test (its zero where it has none)."""
+        return d if d is not None else _zsrc(self.zero_of(node))
+
+    def leave_test(self, c: str, pd, qd, is_eq: bool) -> None:
+        """Where the equality ``c`` holds but the direction leaves it (the operands' tangents
+        ``pd``, ``qd`` differ), take the generic path (the == rule)."""
+        neg = "" if is_eq else "not "
+        self.line(f"if {neg}{c} and {_par(pd)} != {_par(qd)}:")
+        with self.block():
+            self.line(f"{c} = {'False' if is_eq else 'True'}")
+            self.line(f"{self.brk} = True")
 
     # -- statements ----------------------------------------------------------------------------------
     def stmts(self, body: list[ast.stmt]) -> None:
@@ -1625,3 +1706,1078 @@ class _Generator:
                                                     or self._any_active_eq(s.orelse)):
                 return True
         return False
+
+
+# ---- vector (multi-lane) tangents ------------------------------------------------------------
+#: Kinds of the arguments of :func:`vector_tangent`.
+FLOAT = "float"
+INACTIVE = None
+Kind = Union[None, str, tuple]
+
+
+def tuple_kind(n: int, item: Kind = FLOAT) -> tuple:
+    """The kind of an argument that is a tuple of ``n`` values of kind ``item`` (a state)."""
+    return ("tuple", (item,) * n)
+
+
+def record_kind(fields: Iterable[str]) -> tuple:
+    """The kind of an argument that is a parameter record with these fields (floats)."""
+    return ("record", tuple(fields))
+
+
+def _normal_kind(k: object) -> Kind:
+    if k is None or k == "inactive":
+        return None
+    if k == FLOAT:
+        return FLOAT
+    if isinstance(k, tuple) and len(k) == 2 and k[0] == "tuple":
+        return ("tuple", tuple(_normal_kind(i) for i in k[1]))
+    if isinstance(k, tuple) and len(k) == 2 and k[0] == "record":
+        return ("record", tuple(str(f) for f in k[1]))
+    raise ValueError(f"not an argument kind: {k!r} (use 'float', 'inactive', tuple_kind(n) or "
+                     "record_kind(fields))")
+
+
+class _Guard:
+    """The base of a term that counts only in the lanes where the tangent ``lin`` is non-zero
+    (a partial derivative that may be infinite or undefined there: the safe rules)."""
+
+    __slots__ = ("lin",)
+
+    def __init__(self, lin: "_Lin"):
+        self.lin = lin
+
+
+class _Lin:
+    """A scalar's tangent, kept as a linear combination of workspace rows: ``terms`` are
+    (partial, base) with the partial a primal expression (a name or a literal) and the base a
+    row (an int expression) or a :class:`_Guard`. It is written into a row only where one is
+    needed (a variable assigned in several places, an output, a helper's argument), so that a
+    chain of operations on few inputs costs one loop over the lanes, not one per operation."""
+
+    __slots__ = ("terms",)
+
+    def __init__(self, terms: Iterable[tuple]):
+        self.terms = [tuple(t) for t in terms]
+
+
+def _unit(row: str) -> _Lin:
+    return _Lin([("1.0", row)])
+
+
+def _unit_row(lin: "_Lin") -> Optional[str]:
+    """The row ``lin`` is, if it is one row exactly."""
+    if len(lin.terms) == 1 and isinstance(lin.terms[0][1], str) and \
+            _literal_number(lin.terms[0][0]) == 1.0:
+        return lin.terms[0][1]
+    return None
+
+
+def _lin_rows(lin: "_Lin") -> list:
+    out = []
+    for _, base in lin.terms:
+        if isinstance(base, _Guard):
+            out += _lin_rows(base.lin)
+        else:
+            out.append(base)
+    return out
+
+
+def _vt_rows(vt: object) -> list:
+    if isinstance(vt, _Lin):
+        return _lin_rows(vt)
+    if isinstance(vt, _Tup):
+        return [r for i in vt.items for r in _vt_rows(i)]
+    return []
+
+
+class _Tup:
+    """A tuple's tangent: its items' (None: zero)."""
+
+    __slots__ = ("items",)
+
+    def __init__(self, items: Iterable[object]):
+        self.items = list(items)
+
+
+class _Rec:
+    """A parameter record's tangent: field i in row ``base + i``."""
+
+    __slots__ = ("fields", "base")
+
+    def __init__(self, fields: tuple, base: str):
+        self.fields = fields
+        self.base = base
+
+
+LEAF = "leaf"  # the shape of a scalar result; a tuple result's shape is a tuple of shapes
+_MAX_TERMS = 16  # a longer combination is written into a row (bounds the generated code)
+
+
+def _kind_of(vt: object) -> Kind:
+    if vt is None:
+        return None
+    if isinstance(vt, _Lin):
+        return FLOAT
+    if isinstance(vt, _Tup):
+        return ("tuple", tuple(_kind_of(i) for i in vt.items))
+    assert isinstance(vt, _Rec)
+    return ("record", vt.fields)
+
+
+def _vt_from_kind(kind: Kind, src: str) -> object:
+    """The tangent of an argument of ``kind`` whose rows are the runtime structure ``src``."""
+    if kind is None:
+        return None
+    if kind == FLOAT:
+        return _unit(src)
+    if kind[0] == "tuple":
+        return _Tup(_vt_from_kind(k, f"{src}[{i}]") for i, k in enumerate(kind[1]))
+    return _Rec(kind[1], src)
+
+
+def _leaves(shape: object) -> int:
+    return 1 if shape == LEAF else sum(_leaves(s) for s in shape)  # type: ignore[union-attr]
+
+
+def _literal_number(s: str) -> Optional[float]:
+    try:
+        v = ast.literal_eval(s)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        return None
+    return float(v) if _is_number(v) and not isinstance(v, bool) else None
+
+
+def _guarded(coef: str) -> bool:
+    """Whether a rule's partial derivative may be infinite or undefined where its direction is
+    zero (the safe rules): such a term counts only in lanes where the tangent is non-zero."""
+    return "_ad_math.inf" in coef or "_ad_math.nan" in coef
+
+
+class _VectorFunction:
+    """A generated vector tangent (see :meth:`Differentiator.vector`)."""
+
+    def __init__(self, function, name: str, shape, rows: int, may_mix: bool, sources: list,
+                 plain: types.FunctionType):
+        self.function = function
+        self.name = name
+        self.shape = shape
+        self.rows = rows
+        self.may_mix = may_mix
+        self.sources = sources
+        self.plain = plain
+
+
+class _VectorGenerator(_Generator):
+    """Generates the vector tangent of one function.
+
+    The primal is computed in scalars exactly as :class:`_Generator` computes it. The tangent
+    of every active scalar is a :class:`_Lin` over workspace rows: an operation multiplies the
+    partial derivatives of its rule (:meth:`binop_rule`, :meth:`call_rule`,
+    :data:`CUSTOM_PARTIALS`, with a unit tangent in place of each operand's) into its operands'
+    combinations, in scalars, once; a loop over the lanes writes a combination into a row
+    where one is needed. Rows: the arguments' (never written), the outputs', and from ``tmp``
+    on the function's own (one per stored value; a variable assigned once at the top of the
+    function keeps its combination) followed by its helpers' (called with ``tmp`` past its
+    own, so they never overwrite a live row)."""
+
+    def __init__(self, owner: "Differentiator", plain: types.FunctionType, kinds: tuple,
+                 shape: object):
+        super().__init__(owner, plain, resolve=plain.__globals__, globs=dict(plain.__globals__),
+                         template=False, inactive=frozenset(), bind_name=None)
+        self.kinds = kinds
+        self.shape = shape  # of the result: LEAF, a tuple of shapes, or None (from the returns)
+        self.n_rows = 0
+        self.callee_rows = 0
+        self.callees_used = False
+        self.zero_row: Optional[str] = None
+        self.storage: dict[str, object] = {}  # variable -> its rows (or its combination)
+        self.stable: set[str] = set()  # rows written once, before anything reads them
+        self.depth = 0  # nesting of the function's if/for/while statements
+        self.may_mix = False
+        self.sources: list[str] = []
+        self.out_names: list[str] = []
+
+    # -- rows, coefficients, lanes -----------------------------------------------------------
+    def new_row(self) -> str:
+        r = f"({self.TB} + {self.n_rows})"
+        self.n_rows += 1
+        return r
+
+    def temp_row(self) -> str:
+        """A row for a value computed by the current statement (stable at the top level)."""
+        r = self.new_row()
+        if self.depth == 0:
+            self.stable.add(r)
+        return r
+
+    def _zero(self) -> str:
+        if self.zero_row is None:
+            self.zero_row = self.new_row()
+            self.stable.add(self.zero_row)
+        return self.zero_row
+
+    def _coef(self, expr: str) -> str:
+        """``expr`` as an atom: a literal, a name, or a new variable holding it."""
+        lit = _literal_number(expr)
+        if lit is not None:
+            return repr(lit)
+        if re.fullmatch(r"[A-Za-z_]\w*", expr):
+            return expr
+        k = self._fresh("_ad_k")
+        self.line(f"{k} = {expr}")
+        return k
+
+    def _mul(self, a: str, b: str) -> str:
+        la, lb = _literal_number(a), _literal_number(b)
+        if la is not None and lb is not None:
+            return repr(la * lb)
+        if la == 1.0:
+            return b
+        if lb == 1.0:
+            return a
+        if la == -1.0:
+            return self._coef(f"-{_par(b)}")
+        if lb == -1.0:
+            return self._coef(f"-{_par(a)}")
+        return self._coef(f"{_par(a)} * {_par(b)}")
+
+    def combine(self, parts: list) -> Optional["_Lin"]:
+        """Σ partial · tangent over ``parts`` ((partial expression, _Lin[, guarded])); guarded
+        (by default where the rule's partial may be infinite or undefined) terms count only in
+        the lanes where their tangent is non-zero."""
+        terms: list = []
+        for part in parts:
+            k, lin = part[0], part[1]
+            if lin is None or _literal_number(k) == 0.0:
+                continue
+            if part[2] if len(part) > 2 else _guarded(k):
+                row = _unit_row(lin)
+                terms.append((self._coef(k), _Guard(lin if row is None else _unit(row))))
+                continue
+            k = self._coef(k)
+            for c, base in lin.terms:
+                terms.append((self._mul(k, c), base))
+        merged: list = []
+        for c, base in terms:  # one term per row, and per guard (the same lane test)
+            for i, (c2, b2) in enumerate(merged):
+                if b2 is base or (isinstance(base, str) and b2 == base):
+                    merged[i] = (self._coef(f"{_par(c2)} + {_par(c)}"), base)
+                    break
+            else:
+                merged.append((c, base))
+        merged = [(c, b) for c, b in merged if _literal_number(c) != 0.0]
+        if not merged:
+            return None
+        out = _Lin(merged)
+        if len(merged) > _MAX_TERMS:
+            out = _unit(self.materialise(out))
+        return out
+
+    def _lane_value(self, lin: "_Lin", offs: dict, pre: list) -> str:
+        parts = []
+        for c, base in lin.terms:
+            if isinstance(base, _Guard):
+                g = self._fresh("_ad_g")
+                pre.append(f"{g} = {self._lane_value(base.lin, offs, pre)}")
+                lit = _literal_number(c)
+                e = g if lit == 1.0 else f"{c} * {g}"
+                parts.append(("+", f"({e} if {g} != 0.0 else 0.0)"))
+                continue
+            if base not in offs:
+                v = self._fresh("_ad_o")
+                self.line(f"{v} = {base} * {self.LDW}")
+                offs[base] = v
+            w = f"{self.W}[{offs[base]} + {self.C}]"
+            lit = _literal_number(c)
+            if lit == 1.0:
+                parts.append(("+", w))
+            elif lit == -1.0:
+                parts.append(("-", w))
+            else:
+                parts.append(("+", f"{c} * {w}"))
+        if not parts:
+            return "0.0"
+        s0, e0 = parts[0]
+        return (f"-{e0}" if s0 == "-" else e0) + "".join(f" {s} {e}" for s, e in parts[1:])
+
+    def materialise(self, lin: Optional["_Lin"], dest: Optional[str] = None) -> str:
+        """Write ``lin`` (None: zero) into row ``dest`` (a new one if None): one loop over the
+        lanes, every value it reads computed before the row is written."""
+        if dest is None:
+            row = _unit_row(lin) if lin is not None else None
+            if row is not None:
+                return row
+            dest = self.temp_row()
+        elif lin is not None and _unit_row(lin) == dest:
+            return dest
+        offs: dict = {}
+        pre: list = []
+        value = self._lane_value(lin, offs, pre) if lin is not None else "0.0"
+        oz = self._fresh("_ad_o")
+        self.line(f"{oz} = {dest} * {self.LDW}")
+        self.line(f"for {self.C} in range({self.LO}, {self.HI}):")
+        for p in pre:
+            self.line(f"    {p}")
+        self.line(f"    {self.W}[{oz} + {self.C}] = {value}")
+        return dest
+
+    def as_row(self, lin: Optional["_Lin"]) -> str:
+        """A row holding ``lin`` (the shared zero row for None)."""
+        if lin is None:
+            return self._zero()
+        return self.materialise(lin)
+
+    def vop(self, t: str, prim: str, parts: list, bad: Optional[str]) -> tuple[str, object]:
+        """Emit ``t = prim`` and its tangent Σ partial · operand tangent (the vector
+        :meth:`emit_op`); on the generic path of the == rule an operation outside its domain
+        gives NaN, its tangent too."""
+        parts = [(k, lin) for k, lin in parts if lin is not None]
+        if not parts:
+            return self.emit_op(t, prim, None, bad)
+        if bad is not None and self.has_brk_any:
+            ks = [self._fresh("_ad_k") for _ in parts]
+            self.line(f"if {self.brk} and ({bad}):")
+            with self.block():
+                self.line(f"{t} = _ad_math.nan")
+                for k in ks:
+                    self.line(f"{k} = _ad_math.nan")
+            self.line("else:")
+            with self.block():
+                self.line(f"{t} = {prim}")
+                for k, (expr, _) in zip(ks, parts):
+                    self.line(f"{k} = {expr}")
+            return t, self.combine([(k, lin, _guarded(e)) for k, (e, lin) in zip(ks, parts)])
+        self.line(f"{t} = {prim}")
+        return t, self.combine(parts)
+
+    # -- variables ----------------------------------------------------------------------------
+    def _shape_of(self, vt: object, value: Optional[ast.AST]) -> object:
+        if vt is None:
+            z = self.zero_of(value) if value is not None else SCALAR
+            return self._zero_shape(z, value)
+        if isinstance(vt, _Lin):
+            return LEAF
+        if isinstance(vt, _Tup):
+            return tuple(self._shape_of(i, None) for i in vt.items)
+        return ("record", vt.fields)  # type: ignore[union-attr]
+
+    def _zero_shape(self, z: Zero, node: Optional[ast.AST]) -> object:
+        if z == SCALAR:
+            return LEAF
+        if isinstance(z, tuple):
+            return tuple(self._zero_shape(e, node) for e in z)
+        raise _Unsupported(node, f"a value of unknown structure ({z}) assigned to a "
+                           "differentiated variable (vector tangents)")
+
+    def _alloc(self, shape: object) -> object:
+        if shape == LEAF:
+            return _unit(self.new_row())
+        if isinstance(shape, tuple) and shape and shape[0] == "record":
+            return _Rec(shape[1], self._fresh("_ad_rec"))
+        return _Tup(self._alloc(s) for s in shape)  # type: ignore[union-attr]
+
+    def _writes(self, storage: object, vt: object, node: Optional[ast.AST], out: list) -> None:
+        """(row, combination) pairs storing ``vt`` into a variable's rows ``storage``."""
+        if isinstance(storage, _Lin):
+            if vt is not None and not isinstance(vt, _Lin):
+                raise _Unsupported(node, "a tuple or record assigned where a number was "
+                                   "(vector tangents)")
+            out.append((_unit_row(storage), vt))
+        elif isinstance(storage, _Tup):
+            if vt is None:
+                for s in storage.items:
+                    self._writes(s, None, node, out)
+            elif isinstance(vt, _Tup) and len(vt.items) == len(storage.items):
+                for s, v in zip(storage.items, vt.items):
+                    self._writes(s, v, node, out)
+            else:
+                raise _Unsupported(node, "values of different structure assigned to one "
+                                   "variable (vector tangents)")
+        else:
+            assert isinstance(storage, _Rec)
+            if not isinstance(vt, _Rec) or vt.fields != storage.fields:
+                raise _Unsupported(node, "a record variable assigned something other than "
+                                   "a record of the same fields (vector tangents)")
+            self.line(f"{storage.base} = {vt.base}")
+
+    def _lazy(self, name: str) -> bool:
+        """Whether ``name`` keeps its combination: assigned once, at the top of the function."""
+        return self.depth == 0 and self.assign_count.get(name, 0) == 1 and \
+            name not in self.params
+
+    def _stable(self, vt: object) -> object:
+        """``vt`` with every combination reading a row that may still change written into a
+        row of its own."""
+        if isinstance(vt, _Lin):
+            if all(r in self.stable for r in _lin_rows(vt)):
+                return vt
+            return _unit(self.materialise(vt, self.temp_row()))
+        if isinstance(vt, _Tup):
+            return _Tup(self._stable(i) for i in vt.items)
+        return vt
+
+    def store(self, writes: list) -> None:
+        """Store (name, tangent, value node) for each differentiated variable assigned."""
+        pending = []
+        for name, vt, node in writes:
+            if self._lazy(name):
+                self.storage[name] = self._stable(vt) if vt is not None else None
+                if vt is None:
+                    self.storage[name] = self._zero_value(self._shape_of(None, node))
+                continue
+            st = self.storage.get(name)
+            if st is None:
+                st = self.storage[name] = self._alloc(self._shape_of(vt, node))
+            self._writes(st, vt, node, pending)
+        dests = {row for row, _ in pending}
+        if len(pending) > 1:  # a swap (a, b = b, a): read every source before writing
+            pending = [(row, _unit(self.materialise(lin, self.temp_row())) if lin is not None
+                        and (set(_lin_rows(lin)) & (dests - {row})) else lin)
+                       for row, lin in pending]
+        for row, lin in pending:
+            self.materialise(lin, row)
+
+    def _zero_value(self, shape: object) -> object:
+        """The tangent of a variable assigned once a value without one."""
+        if shape == LEAF:
+            return None
+        if isinstance(shape, tuple) and shape and shape[0] == "record":  # pragma: no cover
+            raise _Unsupported(None, "a record without a tangent (vector tangents)")
+        return _Tup(self._zero_value(s) for s in shape)  # type: ignore[union-attr]
+
+    # -- expressions ---------------------------------------------------------------------------------
+    def expr(self, node: ast.AST) -> tuple[str, object]:  # type: ignore[override]
+        """Emit ``node``: (primal atom, tangent: None when statically zero)."""
+        if not self.active(node):
+            return self.verbatim(node), None
+        if isinstance(node, ast.Name):
+            if node.id in self.params and node.id not in self.reassigned_params:
+                return node.id, self.param_vt[node.id]
+            if node.id not in self.storage:
+                raise _Unsupported(node, f"{node.id} read before it is assigned a "
+                                   "differentiated value (vector tangents)")
+            return node.id, self.storage[node.id]
+        if isinstance(node, ast.Attribute):
+            base, bvt = self.expr(node.value)
+            p = f"{_par(base)}.{node.attr}"
+            if bvt is None:
+                return p, None
+            if not isinstance(bvt, _Rec) or node.attr not in bvt.fields:
+                raise _Unsupported(node, f"attribute {node.attr} of something other than a "
+                                   "parameter record with that field (vector tangents)")
+            row = f"({bvt.base} + {bvt.fields.index(node.attr)})"
+            self.stable.add(row)  # a record's rows are an argument's: never written
+            return p, _unit(row)
+        if isinstance(node, ast.Subscript):
+            return self.subscript(node)
+        if isinstance(node, ast.Tuple):
+            parts = [self.expr(e) for e in node.elts]
+            return "(" + "".join(f"{p}, " for p, _ in parts) + ")", _Tup(v for _, v in parts)
+        if isinstance(node, ast.BinOp):
+            return self.binop(node)
+        if isinstance(node, ast.UnaryOp):
+            v, vt = self.expr(node.operand)
+            t = self.tmp()
+            if vt is not None and not isinstance(vt, _Lin):
+                raise _Unsupported(node, "a unary operator on a tuple (vector tangents)")
+            if isinstance(node.op, ast.UAdd):
+                self.line(f"{t} = +{_par(v)}")
+                return t, vt
+            return self.vop(t, f"-{_par(v)}", [("-1.0", vt)], None)
+        if isinstance(node, ast.IfExp):
+            return self.ifexp(node)
+        if isinstance(node, ast.Call):
+            return self.call(node)
+        raise _Unsupported(node, f"a {type(node).__name__} expression")  # pragma: no cover
+
+    def subscript(self, node: ast.Subscript) -> tuple[str, object]:
+        base, bvt = self.expr(node.value)
+        idx = self.index(node.slice)
+        p = f"{_par(base)}[{idx}]"
+        if bvt is None:
+            return p, None
+        if not isinstance(bvt, _Tup):
+            raise _Unsupported(node, "a subscript of something other than a tuple (vector "
+                               "tangents)")
+        s = node.slice
+        const = self._literal(s)
+        if const is not None and float(const).is_integer():
+            try:
+                return p, bvt.items[int(const)]
+            except IndexError:
+                raise _Unsupported(node, "a tuple index out of range") from None
+        if isinstance(s, ast.Slice):
+            bounds = [self._literal(x) if x is not None else None
+                      for x in (s.lower, s.upper, s.step)]
+            if any(x is not None and (b is None or not float(b).is_integer())
+                   for x, b in zip((s.lower, s.upper, s.step), bounds)):
+                raise _Unsupported(node, "a slice of a differentiated tuple with computed "
+                                   "bounds (vector tangents)")
+            sl = slice(*[int(b) if b is not None else None for b in bounds])
+            return p, _Tup(bvt.items[sl])
+        if any(not (i is None or isinstance(i, _Lin)) for i in bvt.items):
+            raise _Unsupported(node, "a computed index into a tuple of tuples or records "
+                               "(vector tangents)")
+        rows = [self.as_row(i) for i in bvt.items]
+        rt = self._fresh("_ad_rows")
+        self.line(f"{rt} = (" + "".join(f"{r}, " for r in rows) + ")")
+        row = f"{rt}[{idx}]"
+        if all(r in self.stable for r in rows):
+            self.stable.add(row)
+        return p, _unit(row)
+
+    def binop(self, node: ast.BinOp) -> tuple[str, object]:
+        a, av = self.expr(node.left)
+        b, bv = self.expr(node.right)
+        t = self.tmp()
+        op = type(node.op)
+        prim = f"{_par(a)} {_OPS[op]} {_par(b)}"
+        if isinstance(av, (_Tup, _Rec)) or isinstance(bv, (_Tup, _Rec)):
+            return self._tuple_binop(node, t, prim, av, bv)
+        parts = []
+        bad = None
+        if av is not None:
+            d, bad = self.binop_rule(node, a, "1.0", b, None, t)
+            if d is not None:
+                parts.append((d, av))
+        if bv is not None:
+            d, bad = self.binop_rule(node, a, None, b, "1.0", t)
+            if d is not None:
+                parts.append((d, bv))
+        if av is None and bv is None:
+            bad = self.binop_rule(node, a, "1.0", b, None, t)[1]
+        return self.vop(t, prim, parts, bad)
+
+    def _tuple_binop(self, node: ast.BinOp, t: str, prim: str, av, bv) -> tuple[str, object]:
+        op = type(node.op)
+
+        def items(vt, n: ast.AST) -> list:
+            if isinstance(vt, _Tup):
+                return vt.items
+            if vt is None:
+                z = self.zero_of(n)
+                if isinstance(z, tuple):
+                    return [None] * len(z)
+            raise _Unsupported(node, "tuple arithmetic on operands of unknown length (vector "
+                               "tangents)")
+
+        if op is ast.Add:
+            out = _Tup(items(av, node.left) + items(bv, node.right))
+        elif op is ast.Mult:
+            tup, n = (av, node.right) if isinstance(av, _Tup) else (bv, node.left)
+            k = self._literal(n)
+            if not isinstance(tup, _Tup) or k is None or not float(k).is_integer():
+                raise _Unsupported(node, "a tuple repeated a computed number of times (vector "
+                                   "tangents)")
+            out = _Tup(tup.items * int(k))
+        else:
+            raise _Unsupported(node, f"the operator {_OPS[op]} on tuples")
+        self.line(f"{t} = {prim}")
+        return t, out
+
+    def ifexp(self, node: ast.IfExp) -> tuple[str, object]:
+        t = self.tmp()
+        cond = self.test(node.test)
+        results = []
+        marks = []
+        for i, branch in enumerate((node.body, node.orelse)):
+            self.line(f"if {cond}:" if i == 0 else "else:")
+            with self.block():
+                v, vt = self.expr(branch)
+                self.line(f"{t} = {v}")
+                marks.append(len(self.out))  # where the branch's tangent is stored
+                results.append((vt, branch, self.indent))
+        vts = [vt for vt, _, _ in results]
+        if all(vt is None for vt in vts):
+            return t, None
+        shape = next(self._shape_of(vt, b) for vt, b, _ in results if vt is not None)
+        st = self._alloc(shape)
+        for r in _vt_rows(st):
+            if self.depth == 0:
+                self.stable.add(r)
+        # store each branch's tangent at the end of its branch
+        for (vt, branch, indent), mark in sorted(zip(results, marks), key=lambda x: -x[1]):
+            saved_out, saved_indent = self.out, self.indent
+            self.out, self.indent = [], indent
+            pending: list = []
+            self._writes(st, vt, branch, pending)
+            for row, lin in pending:
+                self.materialise(lin, row)
+            saved_out[mark:mark] = self.out
+            self.out, self.indent = saved_out, saved_indent
+        return t, st
+
+    def call(self, node: ast.Call) -> tuple[str, object]:
+        kind, value = self._callee(node)
+        if kind == "helper":
+            return self.helper_call(node, value)  # type: ignore[arg-type]
+        if node.keywords:
+            raise _Unsupported(node, f"keyword arguments to {ast.unparse(node.func)}")
+        func = self.verbatim(node.func) if not isinstance(node.func, (ast.Name, ast.Attribute)) \
+            else ast.unparse(node.func)
+        args = [self.expr(a) for a in node.args]
+        for (_, vt), a in zip(args, node.args):
+            if vt is not None and not isinstance(vt, _Lin):
+                raise _Unsupported(a, f"a tuple or record passed to {ast.unparse(node.func)}")
+        t = self.tmp()
+        prim = f"{func}({', '.join(p for p, _ in args)})"
+        parts = []
+        bad = None
+        for i, (_, vt) in enumerate(args):
+            if vt is None:
+                continue
+            atoms = [(p, "1.0" if j == i else None) for j, (p, _) in enumerate(args)]
+            d, bad = self.call_rule(kind, value, node, atoms, t)
+            if d is not None:
+                parts.append((d, vt))
+        if all(vt is None for _, vt in args) and args:
+            atoms = [(p, "1.0" if j == 0 else None) for j, (p, _) in enumerate(args)]
+            bad = self.call_rule(kind, value, node, atoms, t)[1]
+        return self.vop(t, prim, parts, bad)
+
+    def helper_call(self, node: ast.Call, plain: types.FunctionType  # type: ignore[override]
+                    ) -> tuple[str, object]:
+        sig_params = inspect.signature(plain).parameters
+        if {p.kind for p in sig_params.values()} - {inspect.Parameter.POSITIONAL_OR_KEYWORD}:
+            raise _Unsupported(node, f"a call of {_qualified(plain)}, which takes *args, "
+                               "**kwargs, keyword-only or positional-only parameters")
+        names = list(sig_params)
+        bound: dict[str, ast.AST] = {}
+        if len(node.args) > len(names):
+            raise _Unsupported(node, f"too many arguments to {_qualified(plain)}")
+        for name, a in zip(names, node.args):
+            bound[name] = a
+        for kw in node.keywords:
+            if kw.arg is None or kw.arg not in sig_params or kw.arg in bound:
+                raise _Unsupported(node, f"keyword argument {kw.arg!r} to {_qualified(plain)}")
+            bound[kw.arg] = kw.value
+        order = list(node.args) + [kw.value for kw in node.keywords]
+        done = {id(a): self.expr(a) for a in order}
+        prim, vts = [], []
+        for name in names:
+            if name in bound:
+                p, vt = done[id(bound[name])]
+            else:
+                default = sig_params[name].default
+                if default is inspect.Parameter.empty:
+                    raise _Unsupported(node, f"missing argument {name!r} to "
+                                       f"{_qualified(plain)}")
+                p = repr(default) if _is_number(default) and not isinstance(
+                    default, (np.generic,)) and math.isfinite(default) else \
+                    self._bind_global(default, "default")
+                vt = None
+            prim.append(p)
+            vts.append(vt)
+        t = self.tmp()
+        if all(vt is None for vt in vts):  # nothing it computes depends on the inputs
+            f = self._bind_global(plain, plain.__name__)
+            self.line(f"{t} = {f}({', '.join(prim)})")
+            return t, None
+        custom = CUSTOM_PARTIALS.get(plain) if self.owner.custom else None
+        if custom is not None:
+            if any(vt is not None and not isinstance(vt, _Lin) for vt in vts):
+                raise _Unsupported(node, f"a tuple or record passed to {_qualified(plain)}")
+            f = self._bind_global(custom, custom.__name__.lstrip("_"))
+            ks = [self._fresh("_ad_p") for _ in vts]
+            self.line(f"{t}, {', '.join(ks)} = {f}({', '.join(prim)})")
+            terms = [(k, _Guard(vt if _unit_row(vt) is None else _unit(_unit_row(vt))))
+                     for k, vt in zip(ks, vts) if vt is not None]
+            return t, _Lin(terms)
+        kinds = tuple(_kind_of(vt) for vt in vts)
+        try:
+            vf = self.owner._vector(plain, kinds, None)
+        except NotDifferentiable as exc:
+            raise exc.called_from(f"{self.qualname} (line "
+                                  f"{self.first_line + node.lineno - 1})") from None
+        fname = self._bind_global(vf.function, "vt_" + plain.__name__)
+        self.sources.extend(s for s in vf.sources if s not in self.sources)
+        self.callees_used = True
+        self.callee_rows = max(self.callee_rows, vf.rows)
+        self.may_mix = self.may_mix or vf.may_mix
+        rows = [self._rows_src(vt) for vt in vts]
+        outs = [self.temp_row() for _ in range(_leaves(vf.shape))]
+        m = self._fresh("_ad_m")
+        self.line(f"{t}, {m} = {fname}({', '.join(prim + rows)}, {self.W}, {self.LDW}, "
+                  f"{self.LO}, {self.HI}, {self.TBC}{''.join(', ' + o for o in outs)})")
+        if vf.may_mix:
+            self.line(f"{self.MIX} = {self.MIX} or {m}")
+        it = iter(outs)
+
+        def build(shape):
+            if shape == LEAF:
+                return _unit(next(it))
+            return _Tup(build(s) for s in shape)
+
+        return t, build(vf.shape)
+
+    def _rows_src(self, vt: object) -> str:
+        """The runtime structure of rows a vector function takes for an argument."""
+        if vt is None:
+            return "0"
+        if isinstance(vt, _Lin):
+            return self.as_row(vt)
+        if isinstance(vt, _Tup):
+            return "(" + "".join(f"{self._rows_src(i)}, " for i in vt.items) + ")"
+        return vt.base  # type: ignore[union-attr]
+
+    # -- the == rule -----------------------------------------------------------------------------
+    def compared_tangent(self, d, node: ast.AST):
+        return d
+
+    def _flat(self, vt: object, like: object = None) -> list:
+        if isinstance(vt, _Lin):
+            return [vt]
+        if isinstance(vt, _Tup):
+            ref = like.items if isinstance(like, _Tup) else [None] * len(vt.items)
+            return [x for v, l in zip(vt.items, ref) for x in self._flat(v, l)]
+        if vt is None:
+            if like is None or isinstance(like, _Lin):
+                return [None]
+            if isinstance(like, _Tup):
+                return [x for l in like.items for x in self._flat(None, l)]
+        raise _Unsupported(None, "an equality test of records (vector tangents)")
+
+    def leave_test(self, c: str, pd, qd, is_eq: bool) -> None:
+        """The == rule lane by lane: the generic path if every lane leaves the equality, the
+        branch taken if none does; otherwise the lanes are recomputed one at a time (the
+        ``mixed`` flag the function returns; :func:`_vector_entry`)."""
+        ps, qs = self._flat(pd, qd), self._flat(qd, pd)
+        n = self._fresh("_ad_leave")
+        neg = "" if is_eq else "not "
+        self.line(f"if {neg}{c}:")
+        with self.block():
+            offs: dict = {}
+            pre: list = []
+            pairs = []
+            for p, q in zip(ps, qs):
+                wp = self._lane_value(p, offs, pre) if p is not None else "0.0"
+                wq = self._lane_value(q, offs, pre) if q is not None else "0.0"
+                pairs.append(f"({wp}) != ({wq})")
+            self.line(f"{n} = 0")
+            self.line(f"for {self.C} in range({self.LO}, {self.HI}):")
+            for p in pre:
+                self.line(f"    {p}")
+            self.line(f"    if {' or '.join(pairs)}:")
+            self.line(f"        {n} += 1")
+            self.line(f"if {n} > 0 and {n} == {self.HI} - {self.LO}:")
+            with self.block():
+                self.line(f"{c} = {'False' if is_eq else 'True'}")
+                self.line(f"{self.brk} = True")
+            self.line(f"elif {n} > 0:")
+            with self.block():
+                self.line(f"{self.MIX} = True")
+        self.may_mix = True
+
+    # -- statements ------------------------------------------------------------------------------
+    def stmt(self, s: ast.stmt) -> None:
+        if isinstance(s, ast.For):
+            if not isinstance(s.target, ast.Name):
+                raise _Unsupported(s, "a for loop with a tuple target")
+            self._for_zero(s.iter)
+            self.line(f"for {s.target.id} in {ast.unparse(s.iter)}:")
+            self.depth += 1
+            with self.block():
+                if s.target.id in self.active_locals:
+                    self.store([(s.target.id, None, None)])
+                self.stmts(s.body)
+            if s.orelse:
+                self.line("else:")
+                with self.block():
+                    self.stmts(s.orelse)
+            self.depth -= 1
+        elif isinstance(s, (ast.If, ast.While)):
+            self.depth += 1
+            super().stmt(s)
+            self.depth -= 1
+        elif isinstance(s, ast.Assign) and len(s.targets) > 1:
+            p, vt = self.expr(s.value)
+            t = self.tmp()
+            self.line(f"{t} = {p}")
+            for target in s.targets:
+                self._store(target, t, vt, s.value)
+        else:
+            super().stmt(s)
+
+    def assign(self, target: ast.AST, value: ast.AST) -> None:
+        p, vt = self.expr(value)
+        self._store(target, p, vt, value)
+
+    def _targets(self, target: ast.AST, vt: object, value: Optional[ast.AST],
+                 out: list) -> None:
+        """(name, tangent, value node) of every differentiated name ``target`` assigns."""
+        if isinstance(target, ast.Name):
+            if target.id in self.active_locals:
+                out.append((target.id, vt, value))
+            return
+        if not isinstance(target, (ast.Tuple, ast.List)):  # pragma: no cover - validated
+            raise _Unsupported(target, "an assignment to an item or attribute")
+        n = len(target.elts)
+        values: list = [None] * n
+        if isinstance(value, ast.Tuple) and len(value.elts) == n:
+            values = list(value.elts)
+        if vt is None:
+            subs: list = [None] * n
+            if values[0] is None and value is not None:
+                z = self.zero_of(value)
+                if isinstance(z, tuple) and len(z) == n:
+                    values = [ast.Constant(0.0) if e == SCALAR else None for e in z]
+        elif isinstance(vt, _Tup) and len(vt.items) == n:
+            subs = vt.items
+        else:
+            raise _Unsupported(target, "unpacking something other than a tuple of that "
+                               "length (vector tangents)")
+        for e, v, nd in zip(target.elts, subs, values):
+            self._targets(e, v, nd, out)
+
+    def _store(self, target: ast.AST, p: str, d, value: ast.AST) -> None:  # type: ignore
+        writes: list = []
+        self._targets(target, d, value, writes)
+        self.store(writes)
+        self.line(f"{ast.unparse(target)} = {p}")
+
+    def ret(self, s: ast.Return) -> None:
+        if s.value is None:
+            raise _Unsupported(s, "a return without a value")
+        p, vt = self.expr(s.value)
+        if self.shape is None:
+            self.shape = self._shape_of(vt, s.value)
+            if isinstance(self.shape, tuple) and self.shape and self.shape[0] == "record":
+                raise _Unsupported(s, "a parameter record returned (vector tangents)")
+        try:
+            lins = self._leaf_lins(vt, self.shape)
+        except _Unsupported as exc:
+            raise _Unsupported(s, exc.construct) from None
+        for o, lin in zip(self._outs(), lins):
+            self.materialise(lin, o)
+        if self.has_brk_any:
+            self.line(f"return {p}, {self.brk}, {self.MIX}")
+        else:
+            self.line(f"return {p}, {self.MIX}")
+
+    def _leaf_lins(self, vt: object, shape: object) -> list:
+        """The combination of ``vt`` for each leaf of ``shape`` (None: zero)."""
+        if shape == LEAF:
+            if vt is None or isinstance(vt, _Lin):
+                return [vt]
+            raise _Unsupported(None, "a tuple or record returned where a number was "
+                               "(vector tangents)")
+        if isinstance(shape, tuple) and shape and shape[0] == "record":
+            raise _Unsupported(None, "a parameter record returned (vector tangents)")
+        if vt is None:
+            return [x for s in shape for x in self._leaf_lins(None, s)]  # type: ignore
+        if not isinstance(vt, _Tup) or len(vt.items) != len(shape):  # type: ignore[arg-type]
+            raise _Unsupported(None, "returns of different structure (vector tangents)")
+        return [x for v, s in zip(vt.items, shape) for x in self._leaf_lins(v, s)]  # type: ignore
+
+    def _outs(self) -> list:
+        while len(self.out_names) < _leaves(self.shape):
+            self.out_names.append(self._fresh(f"_ad_out{len(self.out_names)}"))
+        return self.out_names
+
+    # -- the function ------------------------------------------------------------------------------
+    def _count_assignments(self, fn: ast.FunctionDef) -> dict:
+        counts: dict[str, int] = {}
+
+        def names(t: ast.AST) -> list:
+            return [n.id for n in ast.walk(t) if isinstance(n, ast.Name)]
+
+        for node in ast.walk(fn):
+            targets: list = []
+            if isinstance(node, ast.Assign):
+                targets = node.targets
+            elif isinstance(node, (ast.AugAssign, ast.AnnAssign)):
+                targets = [node.target]
+            elif isinstance(node, ast.For):
+                targets = [node.target]
+            for t in targets:
+                for n in names(t):
+                    counts[n] = counts.get(n, 0) + (2 if isinstance(node, ast.AugAssign) else 1)
+        return counts
+
+    def build_vector(self) -> _VectorFunction:
+        try:
+            fn = self._parse()
+            self._validate(fn)
+            self._check_code(fn)
+            self._collect_locals(fn)
+            if len(self.kinds) != len(self.params):
+                raise _Unsupported(fn, f"it takes {len(self.params)} arguments, not "
+                                   f"{len(self.kinds)}")
+            self.inactive_params = frozenset(p for p, k in zip(self.params, self.kinds)
+                                             if k is None)
+            self.assign_count = self._count_assignments(fn)
+            self._tnames: dict[str, str] = {}
+            self._activity(fn)
+            self.brk = self._fresh("_ad_generic")
+            self.has_brk_any = self.owner.equality == "generic" and self._any_active_eq(fn.body)
+            self.W, self.LDW, self.LO, self.HI, self.TB, self.TBC, self.C, self.MIX = (
+                self._fresh(n) for n in ("_ad_W", "_ad_ldw", "_ad_lo", "_ad_hi", "_ad_tmp",
+                                         "_ad_tmp2", "_ad_c", "_ad_mixed"))
+            rows = [self._fresh(f"{p}_r") for p in self.params]
+            self.param_vt = {p: _vt_from_kind(k, r)
+                             for p, k, r in zip(self.params, self.kinds, rows)}
+            for vt in self.param_vt.values():
+                self.stable.update(_vt_rows(vt))
+            self._bind_math()
+            primal = self._bind_global(self.plain, "primal_" + self.plain.__name__)
+            self.depth = 1  # a reassigned parameter: rows of its own, from the argument's
+            self.store([(p, self.param_vt[p], None) for p in self.params
+                        if p in self.reassigned_params and p in self.active_locals])
+            self.depth = 0
+            self.stmts(fn.body)
+            if self.shape is None:
+                raise _Unsupported(fn, "it never returns a value")
+        except _Unsupported as exc:
+            raise self._error(exc.node, exc.construct) from None
+        pre = [f"    {self.MIX} = False"]
+        if self.has_brk_any:
+            pre.append(f"    {self.brk} = False")
+        if self.callees_used:
+            pre.append(f"    {self.TBC} = {self.TB} + {self.n_rows}")
+        if self.zero_row is not None:
+            o = self._fresh("_ad_o")
+            pre += [f"    {o} = {self.zero_row} * {self.LDW}",
+                    f"    for {self.C} in range({self.LO}, {self.HI}):",
+                    f"        {self.W}[{o} + {self.C}] = 0.0"]
+        body = pre + self.out
+        sig = ", ".join(self.params + rows + [self.W, self.LDW, self.LO, self.HI, self.TB]
+                        + self._outs())
+        name = self._fresh("vt_" + self.plain.__name__)
+        if self.has_brk_any:
+            body_name = self._fresh(name + "_body")
+            o, g, m = (self._fresh(n) for n in ("_ad_o", "_ad_g", "_ad_m"))
+            src = (f"def {body_name}({sig}):\n" + "\n".join(body) + "\n\n\n"
+                   f"def {name}({sig}):\n"
+                   f"    {o}, {g}, {m} = {body_name}({sig})\n"
+                   f"    if {g}:\n"
+                   f"        return {primal}({', '.join(self.params)}), {m}\n"
+                   f"    return {o}, {m}\n")
+        else:
+            src = f"def {name}({sig}):\n" + "\n".join(body) + "\n"
+        k = next(self.owner._counter)
+        filename = f"<musclebench vector tangent of {self.qualname} #{k}>"
+        linecache.cache[filename] = (len(src), None, src.splitlines(True), filename)
+        exec(compile(src, filename, "exec"), self.globs)  # noqa: S102 - our own source
+        f = self.globs[name]
+        f.__module__ = self.plain.__module__
+        f.__qualname__ = self.plain.__qualname__ + "_vt"
+        f.__musclebench_source__ = src  # type: ignore[attr-defined]
+        f.__musclebench_primal__ = self.plain  # type: ignore[attr-defined]
+        if self.has_brk_any:
+            self.globs[body_name].__module__ = f.__module__
+        rows_total = self.n_rows + (self.callee_rows if self.callees_used else 0)
+        return _VectorFunction(f, name, self.shape, rows_total, self.may_mix,
+                               self.sources + [src], self.plain)
+
+
+class VectorTangent:
+    """The vector tangent of a function (:func:`vector_tangent`).
+
+    Attributes
+    ----------
+    function
+        ``f(a1, …, an, r1, …, rn, W, ldw, nl, tmp, o1, …, om) -> out``: the primal result (bit
+        for bit the function's) and, into rows ``o1 … om`` of the workspace ``W`` (row r, lane
+        c at ``W[r * ldw + c]``), the tangents of its ``m`` outputs along ``nl`` lanes, from the
+        tangents of the arguments in rows ``r1 … rn`` (an int per float argument, a tuple of
+        them per tuple, the first row of a record, its fields in order; anything for an
+        inactive one). Rows from ``tmp`` on (:attr:`tmp_rows` of them) hold its intermediate
+        values. A plain Python function: compile it with
+        :func:`musclebench.kernel.laws.jittable`.
+    tmp_rows
+        Workspace rows it uses for intermediate values (its helpers' included).
+    n_out
+        Output rows (scalars of the result, in order).
+    shape
+        The result's structure: ``"leaf"`` for a number, a tuple of shapes for a tuple.
+    source
+        Every generated source it runs (its helpers' too), for inspection and cache keys.
+    """
+
+    def __init__(self, function, tmp_rows: int, shape, source: str):
+        self.function = function
+        self.tmp_rows = tmp_rows
+        self.shape = shape
+        self.n_out = _leaves(shape)
+        self.source = source
+
+
+def _vector_entry(vf: _VectorFunction, owner: Differentiator) -> VectorTangent:
+    """The public entry of a vector function: the primal only; where the == rule met lanes
+    that leave the equality and lanes that keep it, every lane is recomputed on its own."""
+    plain = vf.plain
+    params = list(inspect.signature(plain).parameters)
+    taken = set(params) | {vf.name}
+    names = {}
+    for base in ("W", "ldw", "nl", "tmp", "o", "m", "c", "f"):
+        n, k = f"_ad_{base}", 1
+        while n in taken:
+            k += 1
+            n = f"_ad_{base}{k}"
+        taken.add(n)
+        names[base] = n
+    rows = [f"_ad_r{i}" for i in range(len(params))]
+    outs = [f"_ad_out{i}" for i in range(_leaves(vf.shape))]
+    W, ldw, nl, tmp, o, m, c, f = (names[b] for b in ("W", "ldw", "nl", "tmp", "o", "m", "c",
+                                                       "f"))
+    sig = ", ".join(params + rows + [W, ldw, nl, tmp] + outs)
+    all_sig = ", ".join(params + rows + [W, ldw, "0", nl, tmp] + outs)
+    lane_sig = ", ".join(params + rows + [W, ldw, c, f"{c} + 1", tmp] + outs)
+    name = "vt_" + plain.__name__ + "_lanes"
+    src = f"def {name}({sig}):\n    {o}, {m} = {f}({all_sig})\n"
+    if vf.may_mix:
+        src += (f"    if {m}:\n"
+                f"        for {c} in range({nl}):\n"
+                f"            {o}, {m} = {f}({lane_sig})\n")
+    src += f"    return {o}\n"
+    globs = {f: vf.function}
+    k = next(owner._counter)
+    filename = f"<musclebench vector tangent of {_qualified(plain)} (lanes) #{k}>"
+    linecache.cache[filename] = (len(src), None, src.splitlines(True), filename)
+    exec(compile(src, filename, "exec"), globs)  # noqa: S102 - our own source
+    fn = globs[name]
+    fn.__module__ = plain.__module__
+    fn.__qualname__ = plain.__qualname__ + "_vt"
+    fn.__doc__ = (f"Vector tangent of {_qualified(plain)} (forward-mode derivative along "
+                  f"lanes, generated by musclebench.kernel.autodiff {GENERATOR_VERSION}).")
+    fn.__musclebench_primal__ = plain  # type: ignore[attr-defined]
+    source = "\n".join(vf.sources + [src])
+    fn.__musclebench_source__ = source  # type: ignore[attr-defined]
+    return VectorTangent(fn, vf.rows, vf.shape, source)
+
+
+def vector_tangent(func: Callable, kinds: Iterable[object], *, out: object = None
+                   ) -> VectorTangent:
+    """The vector (multi-lane) tangent of ``func``: its primal and its directional derivatives
+    along many directions ("lanes") at once, in the rows of a workspace.
+
+    The primal is computed once, in scalars, exactly as :func:`tangent` computes it (bit for
+    bit the law's); every value that depends on the inputs has its tangent in a workspace row,
+    each tangent operation one loop over the lanes whose partial derivatives are computed
+    before it from the same rules as :func:`tangent`'s (safe rules, the == rule, custom
+    tangents), so its lanes agree with :func:`tangent` along each direction.
+
+    Parameters
+    ----------
+    func
+        A plain function (or a numba dispatcher of one) whose source is available.
+    kinds
+        The kind of each positional parameter: ``"float"``, ``"inactive"`` (or None: a
+        constant), :func:`tuple_kind` ``(n)`` (a tuple of floats, a state), or
+        :func:`record_kind` ``(fields)`` (a parameter record).
+    out
+        The result's structure if known: ``"float"`` or ``n`` (a tuple of n floats); None
+        takes it from the returns.
+
+    Returns
+    -------
+    VectorTangent
+
+    Raises
+    ------
+    NotDifferentiable
+        For what :func:`tangent` cannot differentiate, and for what the vector tangent does
+        not support on top: recursion, structures whose size is only known at run time.
+    """
+    return Differentiator().vector(func, kinds, out)

@@ -35,7 +35,9 @@ import numpy as np
 
 from ..model.roles import ROLES
 from . import abi, integrator, jit, status, template
-from .submodel import CORE, CompiledSubModel, STUBS, slots_of, submodel_digest, wrappers_for
+from .submodel import (
+    CORE, STUBS, CompiledSubModel, TangentWarning, slots_of, submodel_digest, wrappers_for,
+)
 
 
 class KernelCompileWarning(UserWarning):
@@ -137,6 +139,7 @@ def _layout(comb, parts: dict) -> np.ndarray:
     lay[abi.L_NPAR] = off[4]
     lay[abi.L_HAS_HYP] = "ecc_hyperbola" in parts["eccentric"].declared
     lay[abi.L_HAS_DAMP] = "ser_damping" in parts["series"].declared
+    lay[abi.L_LAW_TMP] = max(part.tmp_rows for part in parts.values())
     return lay
 
 
@@ -295,7 +298,8 @@ def _callback_wrappers(sub) -> CompiledSubModel:
         callbacks[slot] = cb
         addresses[slot] = ctypes.cast(cb, ctypes.c_void_p).value
     out = CompiledSubModel(sub.role, sub.name, py.digest, callbacks, addresses, py.laws,
-                           py.declared, False, py.n_state)
+                           py.declared, False, py.n_state, tmp_rows=py.tmp_rows,
+                           tangent_fallbacks=py.tangent_fallbacks)
     return out
 
 
@@ -381,5 +385,5 @@ def _diagnose(sub, exc) -> str:
             f"({_first_lines(exc)}); it runs on the uncompiled path (same laws, much slower)")
 
 
-__all__ = ["CombinationKernel", "KernelCompileWarning", "cache_dir", "kernel_for",
-           "kernel_digest", "STUBS"]
+__all__ = ["CombinationKernel", "KernelCompileWarning", "TangentWarning", "cache_dir",
+           "kernel_for", "kernel_digest", "STUBS"]

@@ -217,6 +217,10 @@ def fd_kernel(k, comb):
     return dataclasses.replace(k, table=table)
 
 
+class StiffICE(Exception):
+    """The ICE turned stiff: the stiff method integrates no sensitivities."""
+
+
 def bench_ice(combos, repeats):
     print()
     print(f"ICE (1.5 s, 1501 samples, rtol 2e-8), ms per ICE, best of {repeats}; "
@@ -242,6 +246,8 @@ def bench_ice(combos, repeats):
         def run(kern, d, dd):
             s = kern.simulate(vec, 0.0615, 0.1, 1.1, 1.5, times, 2e-8, 1e-10, 1e-9, 50000,
                               out, info, d, dd)
+            if s == status.SENS_STIFF:
+                raise StiffICE
             assert s == status.OK, s
 
         def timed(kern, d, dd):
@@ -254,8 +260,13 @@ def bench_ice(combos, repeats):
             return min(best) * 1e3
 
         tp = timed(k, None, None)
-        ta = timed(k, dirs, dF)
-        tf = timed(kf, dirs, dF)
+        try:
+            ta = timed(k, dirs, dF)
+            tf = timed(kf, dirs, dF)
+        except StiffICE:
+            print(f"{'/'.join(names):<38} {m:>4d} {tp:>7.3f}   the ICE turns stiff: no "
+                  "sensitivities (SENS_STIFF; the caller takes differences of ICEs)")
+            continue
         print(f"{'/'.join(names):<38} {m:>4d} {tp:>7.3f} {ta:>8.3f} {ta / tp:>6.2f} "
               f"{tf:>8.3f} {tf / tp:>6.2f} {(m + 1) * tp:>18.3f} ({m + 1}x)")
     print("-" * len(head))

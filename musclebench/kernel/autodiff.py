@@ -94,6 +94,32 @@ tangent read; one used in arithmetic (``n * x``) needs a zero tangent in the cal
 its name in ``inactive``. Parameters listed in ``inactive`` are treated as scalar constants and
 their tangent arguments are never read.
 
+Vector tangents
+---------------
+:func:`vector_tangent` generates the multi-lane form the kernel's tangent wrappers call
+(:mod:`musclebench.kernel.submodel`): for the *kinds* of a law's arguments (float, inactive,
+a tuple of floats such as the activation state, a parameter record with given fields) a
+function ``f(args, rows, W, ldw, nl, tmp, outs) -> out`` that returns the primal, computed
+once in scalars exactly as :func:`tangent` computes it (bit for bit the law's), and writes the
+derivatives of its outputs along ``nl`` directions ("lanes") into rows of the workspace ``W``
+(row r, lane c at ``W[r * ldw + c]``) from the arguments' tangents in their rows. It reuses
+this module's generator: the same activity analysis, the same rules (an operation's partial
+derivatives are the rule's tangent with a unit tangent in place of each operand's), safe
+derivatives, the ``==`` rule and the hand-written helpers (:data:`CUSTOM_PARTIALS`). The
+tangent of a scalar is kept as a linear combination of rows whose coefficients are computed
+in scalars before any loop; it is written into a row, one loop over the lanes, only where one
+is needed: a variable assigned in several places or in a loop (a variable assigned once at
+the top of the function keeps its combination), an output, a helper's argument. A safe rule's
+term (a partial that may be infinite or undefined) counts only in the lanes where its operand's
+tangent is non-zero, as in the scalar tangent. The ``==`` rule is decided lane by lane: if every
+lane leaves the equality the generic path is taken, if none does the branch taken; otherwise
+the function is recomputed one lane at a time. Helpers get vector functions of their own,
+called with the rows past the caller's (so their temporaries never overwrite a live row);
+:attr:`VectorTangent.tmp_rows` is the workspace a law needs. On top of what :func:`tangent`
+refuses, a vector tangent refuses recursion (its workspace could not be bounded) and tuples
+whose structure is only known at run time (slices with computed bounds, tuples of tuples
+indexed at run time).
+
 The kernel compiler
 -------------------
 A :class:`Differentiator` with a ``namespace`` (the dictionary of a generated kernel module)

@@ -35,7 +35,8 @@ import numpy as np
 
 from ..model.roles import ROLES
 from . import abi, integrator, jit, status, template
-from .jit import cache_dir
+from . import cache
+from .cache import cache_dir  # noqa: F401 - re-exported (musclebench.kernel.cache_dir)
 from .contract import require_valid
 from .submodel import (
     CORE, STUBS, CompiledSubModel, TangentWarning, slots_of, submodel_digest, wrappers_for,
@@ -81,6 +82,11 @@ class CombinationKernel:
     raised: Optional[str] = None  # the first exception a law raised, diagnosed uncompiled
     entry: Optional[types.ModuleType] = None  # the template (compiled, or its Python module)
 
+    @property
+    def python(self) -> bool:
+        """Whether it runs entirely uncompiled (the integrator and template too), so that a
+        law's exception reaches the caller directly."""
+        return self.entry is not template
     def simulate(self, p, l_mtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps,
                  out, info, dirs=None, dF=None) -> int:
         """Integrate one ICE (see :func:`musclebench.kernel.integrator.simulate`); ``p`` is the
@@ -189,7 +195,7 @@ def _build(comb, compiled: bool) -> CombinationKernel:
             parts[role] = wrappers_for(sub, False)
             continue
         try:
-            parts[role] = wrappers_for(sub, True, _writable_dir(), _announce)
+            parts[role] = wrappers_for(sub, True, cache.writable_dir("kernels"), _announce)
         except Exception as exc:  # noqa: BLE001 - any compiler failure falls back, with a warning
             reason = _diagnose(sub, exc)
             if reason not in _warned:
@@ -221,6 +227,17 @@ def _build(comb, compiled: bool) -> CombinationKernel:
 
 
 def _compiled_integrator():
+    """The integrator compiled (cached on disk) for the argument types of
+    :meth:`CombinationKernel.simulate`; a cache that cannot be loaded is removed and the
+    integrator compiled again, once."""
+    if not integrator.simulate.signatures:
+        try:
+            integrator.simulate.compile(integrator.SIGNATURE)
+        except Exception:  # noqa: BLE001 - a damaged cache: compile again, once
+            if not (cache.clear(cache.module_dir(integrator.__file__))
+                    | cache.clear(cache.module_dir(template.__file__))):
+                raise
+            integrator.simulate.compile(integrator.SIGNATURE)
     return integrator.simulate
 
 
@@ -316,10 +333,12 @@ def _callback_wrappers(sub) -> CompiledSubModel:
         ptr = [(ctypes.c_int64 if str(a) == "int64*" else ctypes.c_double)
                if str(a).endswith("*") else None for a in sig.args]
 
-        def call(*args, fn=fn, ptr=ptr):
+        def musclebench_law_callback(*args, fn=fn, ptr=ptr):
+            # an exception here goes to sys.unraisablehook, which kernel.guard recognises
+            # by this function's name, and the callback returns 0 (LAW_RAISED)
             return int(fn(*(_PointerView(a, t) if t else a for a, t in zip(args, ptr))))
 
-        cb = proto(call)
+        cb = proto(musclebench_law_callback)
         callbacks[slot] = cb
         addresses[slot] = ctypes.cast(cb, ctypes.c_void_p).value
     out = CompiledSubModel(sub.role, sub.name, py.digest, callbacks, addresses, py.laws,
@@ -341,20 +360,6 @@ class _PointerView:
 
     def __setitem__(self, i, value):
         self._p[i] = value
-
-
-def _writable_dir() -> Path:
-    d = cache_dir() / "kernels"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-        return d
-    except OSError:
-        d = Path(tempfile.gettempdir()) / f"musclebench-{os.getuid()}" / "kernels"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
 
 
 def _law_types(sub):

@@ -33,7 +33,7 @@ from .template import (
 )
 from .status import (
     ILL_POSED, INFO_L, INFO_Q, INFO_RHS, INFO_SIZE, INFO_STEPS, INFO_STIFF_STEPS, INFO_T,
-    INFO_VALUE, OK, SENS_STIFF, STEP_BUDGET, STEP_FAILURE,
+    INFO_VALUE, LAW_RAISED, OK, SENS_STIFF, STEP_BUDGET, STEP_FAILURE,
 )
 
 
@@ -85,6 +85,8 @@ _NONSTIFF_RESET = 6
 
 @njit(cache=True)
 def _fail(info, status, t, y, value, T, L, p, scr):
+    """Record where the run stopped: ``t`` and ``y`` are the time and the state at which the
+    failing evaluation was made (a trial stage, not the start of its step)."""
     info[INFO_T] = t
     info[INFO_L] = y[0]
     q = math.nan
@@ -211,8 +213,8 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
             return _fail(info, STEP_FAILURE, t, y, 0.0, T, L, p, scr), j
         if not have_jac:
             st = _jacobian(y, f0, sigma, lmtc, T, L, p, res, scr, atol, v, J, yt, ft, info)
-            if st != OK:
-                return _fail(info, st, t, y, res[1], T, L, p, scr), j
+            if st != OK:  # at the perturbed state yt
+                return _fail(info, st, t, yt, res[1], T, L, p, scr), j
             have_jac = True
         # Newton matrix I - h (A ⊗ J) and the error-estimate matrix MU/h I - J
         for a in range(3):
@@ -252,7 +254,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
                     failed = True
                     break
                 if st != OK:
-                    return _fail(info, st, t, y, res[1], T, L, p, scr), j
+                    return _fail(info, st, t + _RC[a] * h, yt, res[1], T, L, p, scr), j
                 for i in range(ny):
                     F[a, i] = ft[i]
             if failed:
@@ -299,6 +301,8 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
                 yt[i] = y[i] + err[i]
             st = rhs(T, L, array_ptr(yt), sigma, lmtc, p, v, array_ptr(ft), array_ptr(res), scr)
             info[INFO_RHS] += 1
+            if st == LAW_RAISED:
+                return _fail(info, st, t + h, yt, res[1], T, L, p, scr), j
             if st == OK:
                 for i in range(ny):
                     acc = 0.0
@@ -319,7 +323,7 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
             rejected = True
             continue
         if st != OK:
-            return _fail(info, st, t, y, res[1], T, L, p, scr), j
+            return _fail(info, st, t + h, yn, res[1], T, L, p, scr), j
         t_new = t + h if t + h < t1 else t1
         # dense output: the collocation polynomial y + Q [x, x^2, x^3], Q = Z^T P
         for i in range(ny):
@@ -414,7 +418,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
                 failed = True
                 break
             if st != OK:
-                return _fail(info, st, t, y, bad, T, L, p, scr), j
+                return _fail(info, st, t + _C[s] * h, ystage, bad, T, L, p, scr), j
             for i in range(ny):
                 K[s, i] = k0[i]
             if s == 5:
@@ -429,7 +433,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
                 st = sensitivity_rhs(T, L, array_ptr(ystage), res[0], sigma, lmtc, p,
                                      array_ptr(Sst), M, Wp, ldw, Rp, scr, array_ptr(KS[s]))
                 if st != OK:
-                    return _fail(info, st, t, ystage, 0.0, T, L, p, scr), j
+                    return _fail(info, st, t + _C[s] * h, ystage, 0.0, T, L, p, scr), j
         if not failed:
             for i in range(ny):
                 acc = 0.0
@@ -442,7 +446,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
             if st == ILL_POSED:
                 failed = True
             elif st != OK:
-                return _fail(info, st, t, y, bad, T, L, p, scr), j
+                return _fail(info, st, t + h, yn, bad, T, L, p, scr), j
             elif M > 0:
                 for k in range(nm):
                     acc = 0.0
@@ -452,7 +456,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
                 st = sensitivity_rhs(T, L, array_ptr(yn), res[0], sigma, lmtc, p,
                                      array_ptr(Sn), M, Wp, ldw, Rp, scr, array_ptr(KS[6]))
                 if st != OK:
-                    return _fail(info, st, t, yn, 0.0, T, L, p, scr), j
+                    return _fail(info, st, t + h, yn, 0.0, T, L, p, scr), j
         if failed:
             if h < 1e-12:
                 return _fail(info, ILL_POSED, t, y, 0.0, T, L, p, scr), j
@@ -530,7 +534,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
 
 @njit(cache=True)
 def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps, out,
-             info, dirs, dF):
+             info, dirs, dF):  # noqa: D417 - SIGNATURE below lists the types
     """Integrate one ICE from its static equilibrium at t = 0 and fill ``out`` (one column per
     sample time; rows as :func:`musclebench.kernel.template.outputs` writes them). ``T`` and
     ``L`` are the combination's address table and layout, ``ny`` 1 + the number of activation
@@ -635,3 +639,12 @@ def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x,
             for c in range(M):
                 dF[c, k] = dFk[c]
     return OK
+
+
+_I1 = nt.int64[::1]
+_F1 = nt.float64[::1]
+_F2 = nt.float64[:, ::1]
+#: The argument types :func:`simulate` is compiled for (explicitly, so that a damaged cache is
+#: found when the kernel is built, not in the middle of a fit).
+SIGNATURE = (_I1, _I1, nt.int64, _F1, nt.float64, nt.float64, nt.float64, nt.float64, _F1,
+             nt.float64, nt.float64, nt.float64, nt.int64, _F2, _F1, _I1, _F2)

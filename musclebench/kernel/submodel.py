@@ -28,7 +28,7 @@ from typing import Callable, Optional
 from ..model import elements
 from ..model.elements import CEParameters
 from ..model.roles import ROLES
-from . import abi, autodiff, jit, status
+from . import abi, autodiff, cache, jit, status
 from .laws import fingerprint, jittable, laws_of
 
 _RECORD = {"activation": "ActivationP", "eccentric": "EccentricP", "series": "SeriesP",
@@ -76,21 +76,21 @@ STUBS = {"ecc_force": _stub_force, "ecc_hyperbola": _stub_hyperbola,
 _CALLS = {
     "act_initial_state": ("p_ptr, o_ptr", "law(_p(p_ptr))"),
     "act_derivative": ("x_ptr, sigma, l_ce, ce_ptr, p_ptr, o_ptr",
-                       "law(_x(x_ptr), sigma, l_ce, _ce(ce_ptr), _p(p_ptr))"),
+                       "law(_x(x_ptr), float(sigma), float(l_ce), _ce(ce_ptr), _p(p_ptr))"),
     "act_activity": ("x_ptr, l_ce, ce_ptr, p_ptr, o_ptr",
-                     "law(_x(x_ptr), l_ce, _ce(ce_ptr), _p(p_ptr))"),
+                     "law(_x(x_ptr), float(l_ce), _ce(ce_ptr), _p(p_ptr))"),
     "ecc_force": ("v, q, fisom, a_rel, b_rel, ce_ptr, p_ptr, o_ptr",
-                  "law(v, q, fisom, a_rel, b_rel, _ce(ce_ptr), _p(p_ptr))"),
+                  "law(float(v), float(q), float(fisom), float(a_rel), float(b_rel), _ce(ce_ptr), _p(p_ptr))"),
     "ecc_hyperbola": ("q, fisom, a_rel, b_rel, ce_ptr, p_ptr, o_ptr",
-                      "law(q, fisom, a_rel, b_rel, _ce(ce_ptr), _p(p_ptr))"),
-    "see_force": ("l_see, p_ptr, o_ptr", "law(l_see, _p(p_ptr))"),
+                      "law(float(q), float(fisom), float(a_rel), float(b_rel), _ce(ce_ptr), _p(p_ptr))"),
+    "see_force": ("l_see, p_ptr, o_ptr", "law(float(l_see), _p(p_ptr))"),
     "see_slack_length": ("p_ptr, o_ptr", "law(_p(p_ptr))"),
     "ser_damping": ("ce_ptr, p_ptr, o_ptr", "law(_ce(ce_ptr), _p(p_ptr))"),
     "ser_sde_force": ("dv, f_ce_pee, ce_ptr, p_ptr, o_ptr",
-                      "law(dv, f_ce_pee, _ce(ce_ptr), _p(p_ptr))"),
-    "core_f_isom": ("l_ce, ce_ptr, o_ptr", "law(l_ce, _ce(ce_ptr))"),
-    "core_f_pee": ("l_ce, ce_ptr, o_ptr", "law(l_ce, _ce(ce_ptr))"),
-    "core_hill_constants": ("l_ce, q, ce_ptr, o_ptr", "law(l_ce, q, _ce(ce_ptr))"),
+                      "law(float(dv), float(f_ce_pee), _ce(ce_ptr), _p(p_ptr))"),
+    "core_f_isom": ("l_ce, ce_ptr, o_ptr", "law(float(l_ce), _ce(ce_ptr))"),
+    "core_f_pee": ("l_ce, ce_ptr, o_ptr", "law(float(l_ce), _ce(ce_ptr))"),
+    "core_hill_constants": ("l_ce, q, ce_ptr, o_ptr", "law(float(l_ce), float(q), _ce(ce_ptr))"),
 }
 
 #: The kind of each argument of a law, by name: the activation state, a record, or a float.
@@ -128,7 +128,8 @@ def _record_lines(name: str, rec: str, fields: list[str]) -> list[str]:
     if not fields:
         return ["@_inline", f"def {name}(ptr):", f"    return {rec}(0.0)", "", ""]
     return ["@_inline", f"def {name}(ptr):", f"    c = carray(ptr, {len(fields)})",
-            f"    return {rec}({', '.join(f'c[{i}]' for i in range(len(fields)))})", "", ""]
+            f"    return {rec}({', '.join(f'float(c[{i}])' for i in range(len(fields)))})", "",
+            ""]
 
 
 def _law_args(slot: str) -> list[str]:
@@ -276,7 +277,7 @@ def _ad_tangent_lines(slot: str, n_out: int, n_state: int) -> list[str]:
             values.append(f"_{kind}({a}_ptr)")
             rows.append(f"R[{i}]")
         else:
-            values.append(a)
+            values.append(f"float({a})")
             rows.append("0" if kind == "inactive" else f"R[{i}]")
     io, it = names.index("out"), names.index("tmp")
     outs = [f"R[{io}] + {k}" for k in range(n_out)]
@@ -330,7 +331,8 @@ def _glue(submodel, n_state: int, laws: dict) -> tuple[str, _Tangents]:
     lines += _record_lines("_p", rec, fields)
     if role == "activation":
         lines += ["@_inline", "def _x(ptr):", f"    c = carray(ptr, {n_state})",
-                  f"    return ({''.join(f'c[{i}], ' for i in range(n_state))})", "", ""]
+                  f"    return ({''.join(f'float(c[{i}]), ' for i in range(n_state))})", "",
+                  ""]
     record_fields = {"ce": list(abi.CE_FIELDS), "p": fields, "state": list(range(n_state))}
     vector, fallbacks = {}, {}
     for slot in slots_of(role):
@@ -385,7 +387,9 @@ def distribution_version(module: str) -> str:
                         versions.append(f"{d}=={md.version(d)}")
                     except md.PackageNotFoundError:
                         versions.append(d)
-                _dist_cache[pkg] = ",".join(versions)
+                # sorted, once each: a checkout holding its own .egg-info lists the
+                # distribution twice when run from there, which gave another digest
+                _dist_cache[pkg] = ",".join(sorted(set(versions)))
         except Exception:  # noqa: BLE001 - metadata is an extra safeguard, not essential
             _dist_cache["?"] = "?"
     return _dist_cache.get(top, "(no distribution)")
@@ -533,6 +537,11 @@ def compiled_wrappers(submodel, directory: Path, announce: Callable[[str], None]
 
     _check_tangents(tangents)
     src, laws, declared, n_state, digest, tan = _source_and_laws(submodel)
+    volatile: list[str] = []
+    for f in laws.values():
+        fingerprint(f, volatile=volatile)
+    if volatile:  # a value the fingerprint cannot cover: no disk cache, compiled every process
+        directory = cache.scratch_dir()
     path = directory / f"mbs_{digest}.py"
     if not path.exists():
         tmp = directory / f".mbs_{digest}.{os.getpid()}.tmp"
@@ -540,8 +549,30 @@ def compiled_wrappers(submodel, directory: Path, announce: Callable[[str], None]
         os.replace(tmp, path)
     marker = directory / f"mbs_{digest}.ok"
     if not marker.exists():
-        announce(f"musclebench: compiling {submodel.role} sub-model {submodel.name!r} (first "
-                 f"use; cached in {directory})")
+        why = "first use" if not volatile else (
+            f"compiled in every process: {volatile[0]} cannot be fingerprinted")
+        announce(f"musclebench: compiling {submodel.role} sub-model {submodel.name!r} ({why}; "
+                 f"cached in {directory})")
+    try:
+        out = _compile_wrappers(submodel, src, laws, declared, n_state, digest, tan, path,
+                                tangents, cached=not volatile)
+    except Exception:  # noqa: BLE001 - a damaged cache: remove it and compile again, once
+        if not cache.clear(cache.kernel_dir(path)):
+            raise
+        out = _compile_wrappers(submodel, src, laws, declared, n_state, digest, tan, path,
+                                tangents, cached=not volatile)
+    if not marker.exists():
+        try:
+            marker.write_text(f"{submodel.role} {submodel.name}\n")
+        except OSError:
+            pass
+    return out
+
+
+def _compile_wrappers(submodel, src, laws, declared, n_state, digest, tan, path: Path,
+                      tangents: str, cached: bool) -> "CompiledSubModel":
+    import numba
+
     memo: dict = {}
     inline = numba.njit(inline="always")
     jitted = {slot: jittable(f, inline, memo) for slot, f in laws.items()}
@@ -554,19 +585,14 @@ def compiled_wrappers(submodel, directory: Path, announce: Callable[[str], None]
     for name, sig in wrapper_signatures(submodel.role).items():
         fn = _wrapper(mod, name, tangents)
         try:
-            functions[name] = numba.cfunc(sig, cache=True)(fn)
+            functions[name] = numba.cfunc(sig, cache=cached)(fn)
         except Exception as exc:  # noqa: BLE001 - a generated tangent falls back, with a reason
             slot = name[:-3]
             if fn is not getattr(mod, name, None) or slot not in tan.vector:
                 raise
             fallbacks[slot] = (f"numba cannot compile its generated tangent "
                                f"({' '.join(str(exc).split())[:300]})")
-            functions[name] = numba.cfunc(sig, cache=True)(getattr(mod, name + "_fd"))
-    if not marker.exists():
-        try:
-            marker.write_text(f"{submodel.role} {submodel.name}\n")
-        except OSError:
-            pass
+            functions[name] = numba.cfunc(sig, cache=cached)(getattr(mod, name + "_fd"))
     return CompiledSubModel(submodel.role, submodel.name, digest, functions,
                             {s: f.address for s, f in functions.items()}, laws, declared, True,
                             n_state, path=path, tmp_rows=tan.tmp_rows,

@@ -97,8 +97,11 @@ call_sde = address_caller(LAW_ABI["ser_sde_force"][2])
 @_inline
 def core_record(p):
     """The core parameters (CE and PEE) of the parameter vector as the record the core laws
-    read."""
-    return CE(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10])
+    read (as Python floats uncompiled, so that the laws compute as compiled: ``x / 0.0``
+    raises rather than warning and returning inf as numpy's floats do; compiled a no-op)."""
+    return CE(float(p[0]), float(p[1]), float(p[2]), float(p[3]), float(p[4]),
+              float(p[5]), float(p[6]), float(p[7]), float(p[8]), float(p[9]),
+              float(p[10]))
 
 
 @_inline
@@ -346,7 +349,7 @@ def state_forces(T, L, y, lmtc, p, guess, res, scr):
     """Activity, CE velocity and element forces at state y (the part :func:`rhs` and
     :func:`outputs` share). Writes (v_CE, offending value) to ``res``; returns (status, q, v_CE,
     F_CE, F_PEE, F_SEE, F_SDE)."""
-    l = y[0]
+    l = float(y[0])
     if not l > 0.0:
         res[1] = l
         return ILL_POSED, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -753,7 +756,7 @@ def tangent_chain(T, L, y, v, sigma, lmtc, p, W, ldw, nl, R, scr, with_dx):
     rpa = rp + L[L_OFF_A]
     rpe = rp + L[L_OFF_E]
     rps = rp + L[L_OFF_S]
-    l = y[0]
+    l = float(y[0])
     xp = offset(y, 1)
     fmax = ce.F_max
     lopt = ce.l_opt
@@ -918,7 +921,7 @@ def sensitivity_initial(T, L, y, lmtc, p, M, W, ldw, R, scr, S):
     for c in range(M):
         W[ry * ldw + c] = 0.0
     W[ry * ldw + M] = 1.0
-    l = y[0]
+    l = float(y[0])
     _rows(R, ry + 1, ry, rp, rpa, rt + _T_Q, rlaw, 0, 0, 0)
     if call_activity_vt(T[_ACTIVITY_VT], offset(y, 1), l, pp[0], pp[1], o, W, ldw, nl,
                         R) != OK:

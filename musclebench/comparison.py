@@ -30,7 +30,7 @@ from .fit import criteria
 from .fit.defaults import (AGREE, BEHIND_DELTA, DEFAULT_MAX_NFEV, DEFAULT_STARTS,
                            DEFAULT_WINDOW, MAX_STARTS_FACTOR, POLISH_GAIN, WARM_STARTS)
 from .fit.optimise import FitResult, extend_fit, fit_problem, refine_fit
-from .fit.problem import FitProblem, switching_notes
+from .fit.problem import JACOBIANS, FitProblem, switching_notes
 from .model.combination import Combination
 from .registry import combinations
 from .files import atomic_write, digest, dumps, safe_filename, write_json
@@ -71,6 +71,9 @@ class CompareSettings:
     #: which fits the adaptive multi-start extends: ``"leading"`` (those that could change the
     #: leading group) or ``"all"``
     extend: str = "leading"
+    #: the fits' Jacobian: ``"exact"`` (forward sensitivities) or ``"fd"`` (forward
+    #: differences), see :class:`~musclebench.fit.problem.FitProblem`
+    jacobian: str = "exact"
 
     def holding(self, values: Mapping[str, float]) -> "CompareSettings":
         """These settings with ``values`` (qualified name → value) held fixed as well."""
@@ -95,7 +98,7 @@ def problem_for(dataset, combination: Combination, settings: CompareSettings,
         fix={k: v for k, v in settings.fix if k in combination.specs()},
         switching=settings.switching, window=settings.window, weighting=settings.weighting,
         bounds={n: (lo, hi) for n, lo, hi in settings.bounds if n in combination.specs()},
-        start=start,
+        start=start, jacobian=settings.jacobian,
     )
 
 
@@ -171,6 +174,14 @@ def refine_combination(dataset, combination: Combination, settings: CompareSetti
         previous.message = (previous.message + "; " if previous.message else "") + \
             f"refining failed: {exc}"
         return previous
+
+
+def _first_round_view(res: FitResult) -> FitResult:
+    """``res`` as it was after a comparison's first round (itself if it has no record)."""
+    fr = res.first_round
+    if not fr:
+        return res
+    return replace(res, sse=fr["sse"], n_eff=fr["n_eff"], values=dict(fr["values"]))
 
 
 def behind_by(row: Mapping[str, Any], best: float) -> float:
@@ -463,6 +474,7 @@ def compare(
     max_starts: Optional[int] = None,
     extend: str = "leading",
     exhaustive: bool = False,
+    jacobian: str = "exact",
     max_nfev: int = DEFAULT_MAX_NFEV,
     jobs: int = 1,
     scheduler: Optional[str] = None,
@@ -503,6 +515,10 @@ def compare(
         AIC even with their SSE cut by ``POLISH_GAIN``, and the best fit of each sub-model.
         The others stop after round 1 with ``budget = "behind"`` and the distance in their
         message (and JSON).
+    jacobian
+        ``"exact"`` (default): the fits' Jacobian from the kernel's forward sensitivities, one
+        integration per trial; ``"fd"``: forward differences (k + 1 integrations per trial,
+        the method of earlier versions; for checks and baselines).
     switching, window, weighting
         See :class:`~musclebench.fit.problem.FitProblem`.
     fit, fix
@@ -543,8 +559,10 @@ def compare(
         max_nfev=int(max_nfev),
         bounds=tuple(sorted((n, float(lo), float(hi)) for n, (lo, hi) in (bounds or {}).items())),
         max_starts=int(max_starts) if max_starts is not None else MAX_STARTS_FACTOR * int(starts),
-        extend=extend, exhaustive=bool(exhaustive),
+        extend=extend, exhaustive=bool(exhaustive), jacobian=jacobian,
     )
+    if settings.jacobian not in JACOBIANS:
+        raise FitError(f"--jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}")
     if settings.extend not in ("leading", "all"):
         raise FitError(f"--extend must be 'leading' or 'all', got {extend!r}")
     if settings.max_starts < settings.starts:
@@ -599,7 +617,11 @@ def compare(
         return FitResult(comb.name, comb.key, "failed", message=f"{comb.name}: {reason}",
                          n_points=dataset.n_points)
 
+    first: dict[str, dict[str, Any]] = {}  # each fit after round 1, see _first_round_view
+
     def done(i: int, res: FitResult) -> None:
+        if res.first_round is None and res.combination in first:
+            res.first_round = first[res.combination]
         results[res.combination] = res
         if fits_dir is not None and res.combination not in transient:
             write_json(fits_dir / f"{safe_filename(res.combination)}.json", {
@@ -621,7 +643,16 @@ def compare(
     # Round 2: refine the fits that can matter for the verdict, with warm starts from their
     # neighbours' optima; the rest stop as "behind" (docs/fitting.md, "A budget that follows
     # the evidence")
-    ranked = rank_rows(list(results.values()))
+    # decided on every fit as it was after round 1 (also those a resumed run reads refined),
+    # so that a resumed comparison decides exactly as the uninterrupted one
+    for name, res in results.items():
+        if res.ok and res.first_round is None and "open" in res.start_stops:
+            res.first_round = first[name] = {"sse": res.sse, "n_eff": res.n_eff,
+                                             "values": dict(res.values)}
+        elif res.first_round is not None:
+            first[name] = res.first_round
+    views = {name: _first_round_view(res) for name, res in results.items()}
+    ranked = rank_rows(list(views.values()))
     relied = relied_on(ranked)
     crit = "aic_eff" if ranking_criterion(ranked) == "aic_eff" else "aic"
     best = min((r[crit] for r in ranked if r["status"] == "ok"), default=math.nan)
@@ -642,7 +673,7 @@ def compare(
             refine.append(by_name[row["combination"]])
     if refine:
         tasks = [(refine_combination, (dataset, c, settings, results[c.name],
-                                       warm_values(c, results, ranked))) for c in refine]
+                                       warm_values(c, views, ranked))) for c in refine]
         before_refine = {c.name: results[c.name] for c in refine}
 
         def lost_refine(i: int, reason: str) -> FitResult:

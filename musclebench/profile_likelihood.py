@@ -184,8 +184,11 @@ def _first_step(fit: FitResult, name: str, lower: float, upper: float) -> float:
     """One standard error on the likelihood of the deviance (the naive one × sqrt(N/N_eff),
     N_eff the fit's, as :attr:`ParameterProfile.n_eff`: the same scaling as the fit's
     ``stderr`` in a comparison of this one combination); else ``FALLBACK_STEP`` of the
-    value."""
+    value; half the range for a parameter the residuals do not depend on at the optimum
+    (:attr:`~musclebench.fit.optimise.FitResult.insensitive`: its profile is flat)."""
     estimate = fit.values[name]
+    if name in fit.insensitive:
+        return 0.5 * (upper - lower)
     stderr = fit.stderr_naive.get(name, fit.stderr.get(name))
     scale = max(abs(estimate), 1e-3 * (upper - lower))
     if stderr is not None and math.isfinite(stderr) and stderr > 0:

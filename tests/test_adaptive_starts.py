@@ -30,8 +30,10 @@ def test_stops_early_on_an_easy_problem(dataset):
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
     truth = r.results[TRUTH]
     assert truth.n_best_converged >= 3
-    assert truth.n_starts == 4  # no further start was needed
-    assert r.results[OTHER].n_starts == 4  # far behind: never extended
+    # its 4 starts and one warm start (the optimum of OTHER, which shares two of its
+    # sub-models): no further start was needed
+    assert truth.n_starts == 4 + 1
+    assert r.results[OTHER].n_starts == 4 + 1  # far behind: warm-started, never extended
 
 
 def test_keeps_going_while_starts_do_not_converge(dataset):
@@ -52,7 +54,7 @@ def test_keeps_going_while_starts_do_not_converge(dataset):
     # max_starts = starts turns it off
     off = compare(dataset, combos=_combos(), starts=2, max_starts=2, max_nfev=2,
                   switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
-    assert off.results[TRUTH].n_starts == 2
+    assert off.results[TRUTH].n_starts == 2 + 1  # and the warm start from OTHER's optimum
     # extend="all": the far-behind fit is extended as well
     every = compare(dataset, combos=_combos(), starts=2, max_starts=7, max_nfev=1,
                     switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1,
@@ -92,5 +94,6 @@ def test_a_round_that_adds_no_start_is_the_last(dataset, monkeypatch):
                 switching="fixed", fit=["ce.A_rel0", "eccentric.S_e"], jobs=1)
     truth = r.results[TRUTH]
     # one round, one call for each fit (both are relied on by the verdict), no second round
-    assert len(calls) == 2 and truth.n_starts == 2 and r.results[OTHER].n_starts == 2
+    # (each fit has its 2 starts and 1 warm start, from the other's optimum)
+    assert len(calls) == 2 and truth.n_starts == 3 and r.results[OTHER].n_starts == 3
     assert "further starts failed: no simulable point" in truth.message

@@ -354,9 +354,10 @@ def test_the_verdict_names_a_fit_it_rests_on_that_is_not_converged(adaptive_data
     names = {c for _, c, _ in act.unconverged}
     assert {row["combination"] for row in r.rows if row["activation"] == "zajac"} & names
     text = act.sentence()
-    # 2 starts allowed: all of them must agree
+    # 2 starts allowed: both must agree; each fit also had 2 warm starts (its neighbours'
+    # optima), and none of its 4 starts converged
     assert "not converged as surely as the verdict needs (2 converged starts at the best SSE)" \
-        in text and "(0/2 converged starts)" in text
+        in text and "(0/4 converged starts)" in text
     d = r.verdict().to_dict()["roles"]["activation"]["unconverged"]
     assert {u["combination"] for u in d} == names
     # hand-made rows: converged fits are not named; the default need is AGREE = 3

@@ -197,11 +197,17 @@ def test_a_nan_at_a_jacobian_step_is_no_zero_column(hostile_kernel):
     r0 = problem.residuals(x)
     with pytest.raises(SimulationError, match="Hostile.derivative returned NaN"):
         problem.residuals(x * (1 + 1e-4))
+    problem.jacobian_method = "fd"  # the fallback of a trial without sensitivities
     J = problem.jacobian(x, r0)
     h = FD_REL_STEP * x[0]
     expected = (r0 - problem.residuals(x - h)) / h
     assert np.max(np.abs(expected)) > 1.0
     np.testing.assert_allclose(J[:, 0], expected, rtol=0, atol=1e-6 * np.max(np.abs(expected)))
+    # the exact Jacobian does not step at all; it agrees with that one-sided difference to
+    # the difference's own truncation error
+    problem.jacobian_method = "exact"
+    np.testing.assert_allclose(problem.jacobian(x, r0)[:, 0], expected, rtol=0,
+                               atol=5e-3 * np.max(np.abs(expected)))
 
 
 class _Cliff(ForwardModel):
@@ -384,32 +390,38 @@ def test_the_kernel_digest_does_not_depend_on_the_working_directory(tmp_path):
 @pytest.mark.parametrize("damage", ["truncate", "random"])
 def test_a_corrupt_kernel_cache_is_recompiled(damage, tmp_path, monkeypatch):
     """A truncated or overwritten numba cache file used to make the kernel run uncompiled
-    (about 1000x slower) in every later process, with a warning blaming numba."""
+    (about 1000x slower) in every later process, with a warning blaming numba. A sub-model's
+    compiled laws (the unit that is cached) are compiled again instead."""
     from musclebench.kernel import cache
+    from musclebench.kernel import submodel as sm
 
     comb = mb.combination("zajac", "exponential", "constant-damping")
     p = comb.parameters("piglet")
-    k = kernel_for(comb)  # compiled (or loaded) in this session's cache directory
+    kernel_for(comb)  # compiled (or loaded) in this session's cache directory
     expected = simulate_ice(comb, p, L_MTC, times=TIMES).F_MTC
+    w = sm.wrappers_for(comb.eccentric, True, cache.writable_dir("kernels"), print)
     kernels = tmp_path / "cache" / "kernels"
     kernels.mkdir(parents=True)
-    for f in k.path.parent.glob(k.path.stem + ".*"):
+    for f in w.path.parent.glob(w.path.stem + ".*"):
         shutil.copy(f, kernels)
-    shutil.copytree(cache.kernel_dir(k.path), kernels / k.path.stem)
-    files = cache.files_in(kernels / k.path.stem)
-    assert len(files) == 8, files  # index and data of the four interface functions
+    shutil.copytree(cache.kernel_dir(w.path), kernels / w.path.stem)
+    files = cache.files_in(kernels / w.path.stem)
+    # index and data of each wrapper (a law's primal and tangent wrapper)
+    assert len(files) == 2 * len(w.functions), files
     rng = np.random.default_rng(1)
     for f in files:
         size = f.stat().st_size
         f.write_bytes(f.read_bytes()[: size // 2] if damage == "truncate" else rng.bytes(size))
     monkeypatch.setenv("MUSCLEBENCH_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(compose, "_kernels", {})
+    monkeypatch.setattr(sm, "_compiled", {})
     with warnings.catch_warnings():
         warnings.simplefilter("error", KernelCompileWarning)
         again = kernel_for(comb)
         got = simulate_ice(comb, p, L_MTC, times=TIMES).F_MTC
-    assert again.compiled and again.reason is None and again.path.parent == kernels
-    assert len(cache.files_in(kernels / k.path.stem)) == 8
+    ecc = sm.wrappers_for(comb.eccentric, True, kernels, print)
+    assert again.compiled and again.reason is None and ecc.path.parent == kernels
+    assert len(cache.files_in(kernels / w.path.stem)) == len(files)
     np.testing.assert_array_equal(got, expected)
 
 
@@ -561,7 +573,8 @@ def test_numba_caches_nothing_into_the_package(hostile_kernel):
     from musclebench.kernel import guard
 
     paths = [Path(integrator.simulate._cache.cache_path).resolve()]
-    paths += [Path(f._cache.cache_path).resolve() for f in hostile_kernel.functions]
+    paths += [Path(f._cache.cache_path).resolve() for part in hostile_kernel.submodels
+              for f in part.functions.values() if hasattr(f, "_cache")]
     paths += [Path(f._cache.cache_path).resolve() for f in guard._compile()]
     for p in paths:
         assert cache_root in p.parents, p
@@ -603,7 +616,12 @@ def test_a_read_only_install_compiles_into_the_cache_dir(tmp_path):
     assert f"cached in {cache_dir / 'kernels'}" in proc.stderr, proc.stderr[-3000:]
     assert after == before
     assert not (tmp_path / "home").exists()  # numba's own fallback, ~/.cache/numba: not used
-    assert len(list((cache_dir / "kernels").rglob("*.nbc"))) == 4
+    # the sub-models it needed, compiled into the cache directory: each one's generated module
+    # beside numba's cache of its wrappers (a data file per wrapper)
+    units = sorted(cache_dir.joinpath("kernels").glob("mbs_*.py"))
+    assert units and all(cache.files_in(u.with_suffix("")) for u in units), units
+    assert all(p.parent.with_suffix(".py") in units
+               for p in (cache_dir / "kernels").rglob("*.nbc"))
     ref = mb.combination("zajac", "exponential", "haeufle2014")
     expected = simulate_ice(ref, ref.parameters("piglet"), L_MTC, dt=0.01).F_MTC
     np.testing.assert_allclose(json.loads(proc.stdout)["columns"]["F_MTC"], expected, rtol=0,

@@ -58,9 +58,9 @@ def _counting(monkeypatch):
     calls: list[str] = []
     real = comparison.fit_combination
 
-    def counted(dataset, comb, settings):
+    def counted(dataset, comb, settings, *rest):
         calls.append(comb.name)
-        return real(dataset, comb, settings)
+        return real(dataset, comb, settings, *rest)
 
     monkeypatch.setattr(comparison, "fit_combination", counted)
     return calls
@@ -88,9 +88,12 @@ def test_resume_after_keyboard_interrupt(small, reference, tmp_path, monkeypatch
     for n in NAMES:
         assert resumed.results[n].values == reference.results[n].values
         assert resumed.results[n].start_sse == reference.results[n].start_sse
-    # the reused fit is the saved one, timing included
-    assert resumed.results[done_first].seconds == first["seconds"]
-    assert resumed.results[done_first].to_dict() == first
+    # the reused fit is the saved one: saved after the first round (its starts still open),
+    # it was refined from there, its first round's time included
+    assert "open" in first["start_stops"] and first["budget"] == ""
+    assert "open" not in resumed.results[done_first].start_stops
+    assert resumed.results[done_first].seconds >= first["seconds"]
+    assert resumed.results[done_first].first_round == reference.results[done_first].first_round
     _no_tmp(out)
 
 

@@ -57,6 +57,7 @@ def test_structured_jacobian_matches_plain_finite_differences(piglet):
     x = p.x0.copy()  # preset
     x[p.names.index("switch.h091.t_on")] += 0.003
     r0 = p.residuals(x)
+    p.jacobian_method = "fd"  # the forward differences (the fallback of a stiff trial)
     J = p.jacobian(x, r0)
     # switching-time columns touch their own trial only
     n0 = ds.trials[0].time.size

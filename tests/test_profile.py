@@ -59,6 +59,10 @@ def test_unused_parameter_is_flat(result):
     res = result[0]
     unused = res.profiles["activation.unused"]
     assert unused.kind == "flat" and unused.interval == (None, None)
+    # the exact Jacobian's column of it is zero: no standard error, and the others keep theirs
+    assert res.fit.insensitive == ["activation.unused"]
+    assert res.fit.stderr["activation.unused"] is None
+    assert res.fit.stderr["activation.tau"] > 0 and res.fit.stderr["activation.beta"] > 0
     assert unused.ends == ("bound", "bound")  # walked to both bounds without crossing
     assert max(p.deviance for p in unused.points) < 1e-3
 

@@ -22,7 +22,8 @@ import pytest
 import musclebench as mb
 from musclebench.kernel import abi, autodiff, status
 from musclebench.kernel import submodel as sm
-from musclebench.kernel.compose import TangentWarning, _writable_dir, kernel_for
+from musclebench.kernel import cache
+from musclebench.kernel.compose import TangentWarning, kernel_for
 from musclebench.kernel.template import workspace_rows
 from musclebench.model.combination import Combination
 from musclebench.registry import get_registry
@@ -149,9 +150,9 @@ def _lanes(slot, args, R, rows, ldw, nl, rng):
 @pytest.fixture(scope="module", params=SUBMODELS, ids=SUB_IDS)
 def wrappers(request):
     sub = request.param
-    return (sub, sm.wrappers_for(sub, True, _writable_dir(), print),
+    return (sub, sm.wrappers_for(sub, True, cache.writable_dir("kernels"), print),
             sm.wrappers_for(sub, False),
-            sm.wrappers_for(sub, True, _writable_dir(), print, tangents="fd"))
+            sm.wrappers_for(sub, True, cache.writable_dir("kernels"), print, tangents="fd"))
 
 
 def test_tangent_wrappers_against_scalar_tangents_and_central_differences(wrappers):

@@ -74,6 +74,9 @@ def add_fit_options(p) -> None:
                    help="refine every fit to convergence (by default a fit far behind the "
                         "leaders after its first round, that the verdict does not rest on, "
                         "stops there as 'behind')")
+    p.add_argument("--jacobian", choices=("exact", "fd"), default="exact",
+                   help="the fits' Jacobian: exact (forward sensitivities, default) or fd "
+                        "(forward differences, as earlier versions)")
     p.add_argument("--seed", type=int, default=0, help="seed of the start points (default 0)")
     p.add_argument("--max-nfev", type=int, default=DEFAULT_MAX_NFEV,
                    help="evaluations per run of the optimiser; a start is up to 5 runs "
@@ -177,6 +180,7 @@ def fit_kwargs(args, dataset=None, combos=None) -> dict[str, Any]:
         bounds=parse_bounds(as_list(args.bounds)),
         max_nfev=args.max_nfev, max_starts=args.max_starts, extend=args.extend,
         exhaustive=getattr(args, "exhaustive", False),
+        jacobian=getattr(args, "jacobian", "exact"),
         jobs=args.jobs if args.jobs is not None else default_jobs(),
         scheduler=args.scheduler, fit_timeout=args.fit_timeout or None,
     )

@@ -81,9 +81,7 @@ def run(args) -> int:
             ranking.bootstrap = bootstrap(dataset, ranking, combos, n=args.bootstrap,
                                           seed=args.seed, jobs=jobs, scheduler=args.scheduler,
                                           progress=Progress(n_fits),
-                                          fit_timeout=args.fit_timeout or None, isolate=True,
-                                    starts_from={n: r.values for n, r in
-                                                 ranking.results.items() if r.ok})
+                                          fit_timeout=args.fit_timeout or None, isolate=True)
         except MusclebenchError as exc:  # keep (and write) the ranking; no verdict is decided
             ranking.bootstrap = BootstrapResult.failed(dataset.name, args.bootstrap, args.seed,
                                                        str(exc))
@@ -97,9 +95,7 @@ def run(args) -> int:
         ranking.subsets = select_subsets(dataset, ranking, combos, args.subsets, jobs=jobs,
                                          scheduler=args.scheduler, output=args.output,
                                          resume=args.resume, progress=Progress(len(combos)),
-                                         fit_timeout=args.fit_timeout or None, isolate=True,
-                                    starts_from={n: r.values for n, r in
-                                                 ranking.results.items() if r.ok})
+                                         fit_timeout=args.fit_timeout or None, isolate=True)
     if args.output:
         from ..report.compare_report import write_compare_outputs
 

@@ -111,6 +111,9 @@ class FitResult:
     start_stops: list[str] = field(default_factory=list)  # why each start stopped, see STOPS
     start_criteria: list[str] = field(default_factory=list)  # which test stopped it, CRITERIA
     at_bound: dict[str, str] = field(default_factory=dict)  # parameter -> "lower" / "upper"
+    #: free parameters the residuals do not depend on at the optimum (a zero column of the
+    #: exact Jacobian): not identifiable from these data, no standard error
+    insensitive: list[str] = field(default_factory=list)
     residual_rho: dict[str, float] = field(default_factory=dict)  # trial -> lag-1 autocorr.
     n_eff: float = math.nan  # effective sample size of this fit's residuals
     n_extra_drawn: int = 0  # start points of the adaptive extension consumed so far
@@ -123,6 +126,10 @@ class FitResult:
     #: not matter for the verdict; ``behind`` says by how much (corrected ΔAIC, a lower bound)
     budget: str = ""
     behind: float = math.nan
+    #: the fit after a comparison's first round (``{"sse", "n_eff", "values"}``): what the
+    #: comparison's budget and warm starts were decided on, kept so that a resumed comparison
+    #: decides them as the uninterrupted one did (``None``: not part of a comparison)
+    first_round: Optional[dict[str, Any]] = None
     nfev: int = 0
     seconds: float = 0.0
 
@@ -212,6 +219,9 @@ class FitResult:
         for key in ("n_eff", "stderr_n_eff", "behind"):
             if d.get(key, 0.0) is None:
                 d[key] = math.nan
+        if d.get("first_round"):
+            d["first_round"] = {k: (math.nan if v is None else v)
+                                for k, v in d["first_round"].items()}
         if "residual_rho" in d and isinstance(d["residual_rho"], dict):
             d["residual_rho"] = {k: math.nan if v is None else v
                                  for k, v in d["residual_rho"].items()}
@@ -641,7 +651,8 @@ class _Starts:
             fields = dict(values=prev.values, stderr=prev.stderr,
                           stderr_naive=prev.stderr_naive, stderr_n_eff=prev.stderr_n_eff,
                           correlated=prev.correlated, at_bound=prev.at_bound,
-                          residual_rho=prev.residual_rho, n_eff=prev.n_eff)
+                          residual_rho=prev.residual_rho, n_eff=prev.n_eff,
+                          insensitive=prev.insensitive)
         else:
             sse, xbest = self.best
             at_bound: dict[str, str] = {}
@@ -649,14 +660,17 @@ class _Starts:
             correlated: list[tuple[str, str, float]] = []
             xb = problem.x0 if xbest is None else xbest
             r, err = problem.safe_residuals(xb)
+            J = None
             if xbest is not None:
                 J = problem.jacobian(xb, r) if not err else None
                 at_bound = bound_hits(problem, xb, r if not err else None, J)
                 stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound, J)
+            insensitive = [] if J is None else \
+                [n for j, n in enumerate(problem.names) if not np.any(J[:, j])]
             rho, n_eff = residual_structure(problem, r, err)
             fields = dict(values=problem.values(xb), stderr_naive=stderr,
                           correlated=correlated, at_bound=at_bound, residual_rho=rho,
-                          n_eff=n_eff)
+                          n_eff=n_eff, insensitive=insensitive)
         n_best = sum(1 for s in self.sse
                      if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
         # this fit's own N_eff; a comparison rescales to the N_eff of its criteria
@@ -795,8 +809,16 @@ def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Opti
             raise
         return stderr, correlated
     scale = np.sqrt(np.sum(J * J, axis=0))
-    if not np.all(scale > 0):
+    if not np.all(np.isfinite(scale)):
         return stderr, correlated
+    # a parameter the residuals do not depend on at all (an exact zero column of the
+    # sensitivities) has no standard error; it is held aside so that the others keep theirs
+    # (its column is zero, so it does not change theirs). FitResult.insensitive names it.
+    keep = [a for a in range(len(inner)) if scale[a] > 0]
+    if not keep:
+        return stderr, correlated
+    inner = [inner[a] for a in keep]
+    J, scale = J[:, keep], scale[keep]
     Js = J / scale
     try:
         cov = np.linalg.inv(Js.T @ Js) * (sse / dof)

@@ -41,6 +41,8 @@ SWITCHING_MODES = ("per-trial", "shared", "fixed")
 #: times in particular are unreliable (Rockenfeller et al. 2016); on the measured piglet curves a
 #: −20 ms limit was reached by half of the trials.
 WEIGHTINGS = ("trial", "point")
+#: How a fit differentiates its residuals (:attr:`FitProblem.jacobian_method`).
+JACOBIANS = ("exact", "fd")
 
 
 def _narrowed(free: list[FreeParameter], ranges: Mapping[str, tuple[float, float]]
@@ -146,8 +148,11 @@ class FitProblem:
                  window: tuple[float, float] = DEFAULT_WINDOW, weighting: str = "trial",
                  max_steps: int = MAX_STEPS,
                  bounds: Optional[Mapping[str, tuple[float, float]]] = None,
-                 start: Optional[Mapping[str, float]] = None):
+                 start: Optional[Mapping[str, float]] = None, jacobian: str = "exact"):
         _check_modes(switching, weighting)
+        if jacobian not in JACOBIANS:
+            raise FitError(f"--jacobian: {jacobian!r} is not one of {', '.join(JACOBIANS)}")
+        self.jacobian_method = jacobian
         self.dataset = dataset
         trials = tuple(dataset.trials)
         if not trials:
@@ -298,14 +303,19 @@ class FitProblem:
         scale = 10.0 * self.base.ce.F_max
         return np.concatenate([np.full(t.size, scale * w) for t, w in zip(self.times, self.sqrt_w)])
 
+    #: how :meth:`jacobian` differentiates: ``"exact"`` (the kernel's forward sensitivities)
+    #: or ``"fd"`` (forward differences, the earlier method; a test oracle and baseline)
+    jacobian_method: str = "exact"
+
     def jacobian(self, x: np.ndarray, r0: Optional[np.ndarray] = None) -> np.ndarray:
-        """Jacobian of the weighted residuals (the forward model's block-structured
-        forward-difference Jacobian of the forces, rows weighted)."""
+        """Jacobian of the weighted residuals: the forward model's block-structured Jacobian
+        of the forces (:meth:`~musclebench.forward.ForwardModel.jacobian` with
+        :attr:`jacobian_method`), rows weighted."""
         if r0 is None:
             r0, _ = self.safe_residuals(x)
         f0 = [r0[self.offsets[i]:self.offsets[i + 1]] / w + d
               for i, (w, d) in enumerate(zip(self.sqrt_w, self.data))]
-        J = self.forward.jacobian(x, f0)
+        J = self.forward.jacobian(x, f0, method=self.jacobian_method)
         for i, w in enumerate(self.sqrt_w):
             J[self.offsets[i]:self.offsets[i + 1]] *= w
         return J

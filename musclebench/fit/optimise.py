@@ -130,6 +130,8 @@ class FitResult:
     #: comparison's budget and warm starts were decided on, kept so that a resumed comparison
     #: decides them as the uninterrupted one did (``None``: not part of a comparison)
     first_round: Optional[dict[str, Any]] = None
+    #: residual evaluations: each a simulation of every trial; a forward-difference Jacobian
+    #: counts as k of them, an exact one as 1 (one integration with sensitivities per trial)
     nfev: int = 0
     seconds: float = 0.0
 
@@ -315,7 +317,9 @@ class _Objective:
         if jx is not None and np.array_equal(jx, x):
             return J.copy()
         r0, _ = self.at(x)
-        self.nfev += x.size
+        # a forward-difference Jacobian is k more residual evaluations; the exact one is one
+        # integration of the augmented (sensitivity) system per trial, counted as one
+        self.nfev += x.size if self.problem.jacobian_method == "fd" else 1
         J = self.problem.jacobian(x, r0)
         self.jac_cache = (x.copy(), J)
         return J.copy()

@@ -172,8 +172,11 @@ def simulate_ice(
 
 def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
                protocol: Protocol, times: np.ndarray, rtol: float, max_steps: int,
-               out: np.ndarray, info: np.ndarray) -> int:
-    """One call into a composed kernel; its status (:mod:`musclebench.kernel.status`).
+               out: np.ndarray, info: np.ndarray, dirs: Optional[np.ndarray] = None,
+               dF: Optional[np.ndarray] = None) -> int:
+    """One call into a composed kernel; its status (:mod:`musclebench.kernel.status`). With
+    ``dirs``, ``dF``: also the derivatives of F_MTC along them (see
+    :meth:`musclebench.kernel.compose.CombinationKernel.simulate`).
 
     Raises
     ------
@@ -185,10 +188,11 @@ def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
         reported: both backends give the same message. A stop signal (Ctrl-C) is re-raised.
     """
     seen = guard.signals_seen()
-    if not kernel.compiled:
+    if kernel.python:
         try:
             return int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
-                                       times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+                                       times, rtol, ATOL_L, ATOL_X, max_steps, out, info, dirs,
+                                       dF))
         except BaseException as exc:  # noqa: BLE001 - law code (SystemExit included)
             if guard.is_stop(exc, seen):
                 raise
@@ -196,7 +200,11 @@ def run_kernel(kernel, combination: Combination, p: np.ndarray, l_mtc: float,
     escaped = guard.enter()
     try:
         status = int(kernel.simulate(p, l_mtc, protocol.t_on, protocol.t_off, protocol.t_end,
-                                     times, rtol, ATOL_L, ATOL_X, max_steps, out, info))
+                                     times, rtol, ATOL_L, ATOL_X, max_steps, out, info, dirs,
+                                     dF))
+    except Exception as exc:  # noqa: BLE001 - compiled core or template code raised
+        escaped.append(exc)
+        status = st.LAW_RAISED
     finally:
         guard.leave()
     if status == st.LAW_RAISED or escaped:
@@ -387,7 +395,7 @@ def initial_length(comb: Combination, params: ModelParameters, l_mtc: float) -> 
     res = np.zeros(2)
     seen = guard.signals_seen()
     try:
-        status = int(kernel.functions[2](float(l_mtc), p, y, res))
+        status = kernel.initial(float(l_mtc), p, y, res)
     except BaseException as exc:  # noqa: BLE001 - law code (SystemExit included)
         if guard.is_stop(exc, seen):
             raise

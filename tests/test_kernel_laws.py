@@ -268,7 +268,6 @@ def test_composed_kernel_at_states(names):
     comb = mb.combination(*names)
     kernel = kernel_for(comb)
     assert kernel.compiled
-    rhs, outputs, _, activity = kernel.functions
     pv = np.array(comb.parameters("piglet").vector, dtype=float)
     signs = set()
     for (l_mtc, l), x in itertools.product(STATES_L, STATES_X):
@@ -278,10 +277,10 @@ def test_composed_kernel_at_states(names):
         y = np.array([l, x])
         dy, res, col = np.zeros(2), np.zeros(2), np.zeros(9)
         where = (l_mtc, l, x)
-        assert activity.ctypes(_ptr(y), _ptr(pv)) == pytest.approx(q, rel=1e-13), where
+        assert kernel.activity(y, pv) == pytest.approx(q, rel=1e-13), where
         v_ref = _balance_root(l, q, l_mtc, branch, series)
         fsee, fpee = f_see(l_mtc - l), f_pee(l)
-        st_out = outputs.ctypes(_ptr(y), l_mtc, _ptr(pv), 0.0, _ptr(col), _ptr(res))
+        st_out = kernel.outputs(y, l_mtc, pv, 0.0, col, res)
         if v_ref is None:
             # no finite velocity balances the forces, which without damping (§5) means
             # F_t = F_SEE − F_PEE at or beyond an asymptote of F_CE: the eccentric
@@ -310,7 +309,7 @@ def test_composed_kernel_at_states(names):
         assert col[8] == x
         # rhs: dℓ_CE/dt = v and the activation derivative of §6, at σ = 0 and 1
         for sigma in (0.0, 1.0):
-            assert rhs.ctypes(_ptr(y), sigma, l_mtc, _ptr(pv), 0.0, _ptr(dy), _ptr(res)) == st.OK
+            assert kernel.rhs(y, sigma, l_mtc, pv, 0.0, dy, res) == st.OK
             assert dy[0] == pytest.approx(v, rel=1e-12, abs=1e-15), where
             want = hatze_dgamma(x, sigma) if act == "hatze" else zajac_dq(x, sigma)
             assert dy[1] == pytest.approx(want, rel=1e-13, abs=1e-13), (where, sigma)

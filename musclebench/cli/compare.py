@@ -67,7 +67,9 @@ def run(args) -> int:
         ranking.cv = cross_validate(dataset, combos, ranking.settings, jobs=jobs,
                                     scheduler=args.scheduler,
                                     progress=Progress(len(combos) * len(folds)),
-                                    fit_timeout=args.fit_timeout or None, isolate=True)
+                                    fit_timeout=args.fit_timeout or None, isolate=True,
+                                    starts_from={n: r.values for n, r in
+                                                 ranking.results.items() if r.ok})
     if args.bootstrap:
         from ..bootstrap import BootstrapResult, bootstrap, leading
 

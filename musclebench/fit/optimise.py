@@ -21,7 +21,7 @@ import math
 import time
 import zlib
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import lmfit
 import numpy as np
@@ -60,7 +60,10 @@ REPLACEMENT_DRAWS = 10
 #: ``ABANDON_RATIO``), it was still improving when its restarts ran out (``budget``:
 #: not an optimum), or it failed (``failed``: the optimiser raised, or its final point cannot
 #: be simulated).
-STOPS = ("converged", "abandoned", "budget", "failed")
+#: A start of a comparison's first round (``open``) has had its first run only; one that was not
+#: refined further because its combination was far behind the leaders (``behind``, see
+#: :func:`musclebench.comparison.compare`) keeps that run's end point.
+STOPS = ("converged", "abandoned", "budget", "failed", "open", "behind")
 #: The test that stopped the last run of a start: SciPy's gtol (first-order optimality), ftol
 #: (relative change of the cost), xtol (relative step), both of the last two, the evaluation
 #: budget, or none (a failed start, or nothing to optimise). A start still improving when its
@@ -108,10 +111,27 @@ class FitResult:
     start_stops: list[str] = field(default_factory=list)  # why each start stopped, see STOPS
     start_criteria: list[str] = field(default_factory=list)  # which test stopped it, CRITERIA
     at_bound: dict[str, str] = field(default_factory=dict)  # parameter -> "lower" / "upper"
+    #: free parameters the residuals do not depend on at the optimum (a zero column of the
+    #: exact Jacobian): not identifiable from these data, no standard error
+    insensitive: list[str] = field(default_factory=list)
     residual_rho: dict[str, float] = field(default_factory=dict)  # trial -> lag-1 autocorr.
     n_eff: float = math.nan  # effective sample size of this fit's residuals
     n_extra_drawn: int = 0  # start points of the adaptive extension consumed so far
     start_sse: list[float] = field(default_factory=list)
+    #: end point of each start (free parameters in ``free`` order; empty for a failed one) and
+    #: its runs of the optimiser so far: what refining an ``open`` start continues from
+    start_x: list[list[float]] = field(default_factory=list)
+    start_runs: list[int] = field(default_factory=list)
+    #: ``"behind"`` when a comparison stopped this fit after its first round because it could
+    #: not matter for the verdict; ``behind`` says by how much (corrected ΔAIC, a lower bound)
+    budget: str = ""
+    behind: float = math.nan
+    #: the fit after a comparison's first round (``{"sse", "n_eff", "values"}``): what the
+    #: comparison's budget and warm starts were decided on, kept so that a resumed comparison
+    #: decides them as the uninterrupted one did (``None``: not part of a comparison)
+    first_round: Optional[dict[str, Any]] = None
+    #: residual evaluations: each a simulation of every trial; a forward-difference Jacobian
+    #: counts as k of them, an exact one as 1 (one integration with sensitivities per trial)
     nfev: int = 0
     seconds: float = 0.0
 
@@ -198,9 +218,12 @@ class FitResult:
         d["sse"] = math.nan if d.get("sse") is None else d["sse"]
         d["start_sse"] = [math.inf if s is None else s for s in d.get("start_sse", [])]
         d["correlated"] = [tuple(c) for c in d.get("correlated", [])]
-        for key in ("n_eff", "stderr_n_eff"):
+        for key in ("n_eff", "stderr_n_eff", "behind"):
             if d.get(key, 0.0) is None:
                 d[key] = math.nan
+        if d.get("first_round"):
+            d["first_round"] = {k: (math.nan if v is None else v)
+                                for k, v in d["first_round"].items()}
         if "residual_rho" in d and isinstance(d["residual_rho"], dict):
             d["residual_rho"] = {k: math.nan if v is None else v
                                  for k, v in d["residual_rho"].items()}
@@ -294,7 +317,9 @@ class _Objective:
         if jx is not None and np.array_equal(jx, x):
             return J.copy()
         r0, _ = self.at(x)
-        self.nfev += x.size
+        # a forward-difference Jacobian is k more residual evaluations; the exact one is one
+        # integration of the augmented (sensitivity) system per trial, counted as one
+        self.nfev += x.size if self.problem.jacobian_method == "fd" else 1
         J = self.problem.jacobian(x, r0)
         self.jac_cache = (x.copy(), J)
         return J.copy()
@@ -308,8 +333,7 @@ def _lmfit_parameters(problem: FitProblem, x: np.ndarray) -> lmfit.Parameters:
 
 
 def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0,
-                max_nfev: int = DEFAULT_MAX_NFEV
-                ) -> FitResult:
+                max_nfev: int = DEFAULT_MAX_NFEV, refine: bool = True) -> FitResult:
     """Fit one problem from ``starts`` seeded starts and keep the best.
 
     Parameters
@@ -323,6 +347,9 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     max_nfev
         Residual evaluations allowed per run of the local optimiser (each Jacobian counts as
         one evaluation in scipy's budget); a start is up to ``1 + RESTARTS`` runs.
+    refine
+        False: each start has its first run only and stays ``open`` (a comparison's first
+        round; :func:`refine_fit` refines them).
 
     Returns
     -------
@@ -333,10 +360,11 @@ def fit_problem(problem: FitProblem, starts: int = DEFAULT_STARTS, seed: int = 0
     # One BLAS thread: the Jacobians are tall and thin, and threaded BLAS on top of the
     # process-level parallelism of `compare` is 10-30x slower here (see README, Performance).
     with threadpool_limits(limits=1):
-        return _fit_problem(problem, starts, seed, max_nfev)
+        return _fit_problem(problem, starts, seed, max_nfev, refine)
 
 
-def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> FitResult:
+def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int,
+                 refine: bool = True) -> FitResult:
     comb = problem.combination
     if not problem.free:
         starts = 1
@@ -345,10 +373,46 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int) -> 
     run = _Starts(problem, max_nfev)
     try:
         run.run_all(list(start_points(problem, starts, cseed)), starts,
-                    lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)))
+                    lambda: list(replacement_points(problem, REPLACEMENT_DRAWS * starts, cseed)),
+                    refine=refine)
         return run.result()
     except LawRaisedError as exc:
         return run.failed(str(exc))
+
+
+#: Starts whose end points lie within this relative distance (× max(|x|, bound range 1e-3))
+#: of each other in every parameter are the same point (a warm start is not run twice).
+SAME_POINT_RTOL = 1e-6
+
+
+def refine_fit(problem: FitProblem, previous: FitResult, max_nfev: int,
+               warm: Sequence[Mapping[str, float]] = ()) -> FitResult:
+    """Refine the ``open`` starts of a comparison's first round (``previous``) to convergence,
+    the lowest SSE first, and run ``warm`` starts: the optima of other combinations, by
+    qualified parameter name (parameters they do not have start at this problem's start
+    values; a point equal to one already started from is skipped)."""
+    with threadpool_limits(limits=1):
+        run = _Starts(problem, max_nfev, previous)
+        try:
+            open_ = [i for i, s in enumerate(run.stops) if s == "open"]
+            for i in sorted(open_, key=lambda i: (run.sse[i], i)):
+                run.finish(run.resume(i))
+            x0 = problem.x0
+            span = problem.upper - problem.lower
+            tried = [np.array(x, dtype=float) for x in run.start_x if len(x) == x0.size]
+            for values in warm:
+                x = np.array([float(values.get(n, v)) for n, v in zip(problem.names, x0)])
+                x = np.clip(x, problem.lower + 1e-9 * span, problem.upper - 1e-9 * span)
+                tol = SAME_POINT_RTOL * np.maximum(np.abs(x), 1e-3 * span)
+                if any(np.all(np.abs(x - t) <= tol) for t in tried):
+                    continue
+                tried.append(x)
+                out = run.begin(x)
+                if isinstance(out, _Run):
+                    run.finish(out)
+            return run.result()
+        except LawRaisedError as exc:
+            return run.failed(str(exc))
 
 
 def extend_fit(problem: FitProblem, previous: FitResult, more: int, starts: int, seed: int,
@@ -415,10 +479,15 @@ class _Starts:
         self.previous = previous
         self.extra_drawn = previous.n_extra_drawn if previous is not None else 0
         self.criteria: list[str] = []
+        self.start_x: list[list[float]] = []
+        self.start_runs: list[int] = []
         if previous is not None:
             self.sse = list(previous.start_sse)
             self.stops = list(previous.start_stops)
             self.criteria = list(previous.start_criteria)
+            n = len(self.sse)
+            self.start_x = (list(previous.start_x) + [[]] * n)[:n]
+            self.start_runs = (list(previous.start_runs) + [0] * n)[:n]
             self.nfev = previous.nfev
             self.rejected = previous.n_rejected
             if not previous.ok:
@@ -489,16 +558,33 @@ class _Starts:
                 run.stop = "abandoned"
             else:
                 self._step(run)
-        self.nfev += run.obj.nfev
-        self.sse[run.index], self.stops[run.index] = run.sse, run.stop
-        self.criteria[run.index] = run.criterion
+        self._store(run)
         return run.stop
 
+    def _store(self, run: "_Run") -> None:
+        """Record ``run`` in its place (its stop, SSE, test, end point and runs)."""
+        self.nfev += run.obj.nfev
+        run.obj.nfev = 0
+        self.sse[run.index], self.stops[run.index] = run.sse, run.stop
+        self.criteria[run.index] = run.criterion
+        self.start_x[run.index] = [float(v) for v in run.x]
+        self.start_runs[run.index] = run.runs
+
+    def resume(self, index: int) -> "_Run":
+        """The ``open`` start ``index`` as a run to refine, from its end point."""
+        x = np.array(self.start_x[index], dtype=float)
+        obj = _Objective(self.problem)
+        obj.best = (self.sse[index], x.copy())
+        return _Run(index, obj, x, sse=self.sse[index], criterion=self.criteria[index],
+                    runs=self.start_runs[index])
+
     def run_all(self, points: "list[np.ndarray]", wanted: int,
-                more: Optional[Callable[[], "list[np.ndarray]"]] = None) -> None:
+                more: Optional[Callable[[], "list[np.ndarray]"]] = None,
+                refine: bool = True) -> None:
         """Begin starts from ``points`` until ``wanted`` starts have begun (``more()``: further
         points once a point is rejected), then refine them, the lowest SSE first, so that
-        starts far behind the best are abandoned early."""
+        starts far behind the best are abandoned early. ``refine=False``: leave them ``open``
+        after their first run (:func:`refine_fit` continues them)."""
         queue, runs, target = list(points), [], len(self.sse) + wanted
         extended = more is None
         while queue and len(self.sse) < target:
@@ -511,7 +597,12 @@ class _Starts:
             if not self.problem.free and self.sse:
                 break
         for run in sorted(runs, key=lambda r: (r.sse, r.index)):
-            self.finish(run)
+            if refine:
+                self.finish(run)
+            else:
+                if not run.stop:
+                    run.stop = "open"
+                self._store(run)
 
     def _best_sse(self) -> float:
         """The lowest SSE so far, the earlier fit's included."""
@@ -524,6 +615,8 @@ class _Starts:
         self.sse.append(sse)
         self.stops.append(stop)
         self.criteria.append(criterion)
+        self.start_x.append([])
+        self.start_runs.append(0)
         return stop
 
     def _common(self) -> dict[str, Any]:
@@ -532,7 +625,8 @@ class _Starts:
         return dict(free=problem.names, n_points=problem.n_points, k=len(problem.free),
                     n_starts=len(self.sse), n_rejected=self.rejected, start_sse=self.sse,
                     start_stops=self.stops, start_criteria=self.criteria, nfev=self.nfev,
-                    seconds=seconds, n_extra_drawn=self.extra_drawn)
+                    seconds=seconds, start_x=self.start_x, start_runs=self.start_runs,
+                    n_extra_drawn=self.extra_drawn)
 
     def failed(self, message: str) -> FitResult:
         """The fit failed as a whole (law code raised): no result, whatever the starts found."""
@@ -561,7 +655,8 @@ class _Starts:
             fields = dict(values=prev.values, stderr=prev.stderr,
                           stderr_naive=prev.stderr_naive, stderr_n_eff=prev.stderr_n_eff,
                           correlated=prev.correlated, at_bound=prev.at_bound,
-                          residual_rho=prev.residual_rho, n_eff=prev.n_eff)
+                          residual_rho=prev.residual_rho, n_eff=prev.n_eff,
+                          insensitive=prev.insensitive)
         else:
             sse, xbest = self.best
             at_bound: dict[str, str] = {}
@@ -569,14 +664,17 @@ class _Starts:
             correlated: list[tuple[str, str, float]] = []
             xb = problem.x0 if xbest is None else xbest
             r, err = problem.safe_residuals(xb)
+            J = None
             if xbest is not None:
                 J = problem.jacobian(xb, r) if not err else None
                 at_bound = bound_hits(problem, xb, r if not err else None, J)
                 stderr, correlated = _uncertainties(problem, xb, r, err, sse, at_bound, J)
+            insensitive = [] if J is None else \
+                [n for j, n in enumerate(problem.names) if not np.any(J[:, j])]
             rho, n_eff = residual_structure(problem, r, err)
             fields = dict(values=problem.values(xb), stderr_naive=stderr,
                           correlated=correlated, at_bound=at_bound, residual_rho=rho,
-                          n_eff=n_eff)
+                          n_eff=n_eff, insensitive=insensitive)
         n_best = sum(1 for s in self.sse
                      if math.isfinite(s) and s <= sse * (1 + SAME_OPTIMUM_RTOL))
         # this fit's own N_eff; a comparison rescales to the N_eff of its criteria
@@ -715,8 +813,16 @@ def _uncertainties(problem: FitProblem, x: np.ndarray, r0: np.ndarray, err: Opti
             raise
         return stderr, correlated
     scale = np.sqrt(np.sum(J * J, axis=0))
-    if not np.all(scale > 0):
+    if not np.all(np.isfinite(scale)):
         return stderr, correlated
+    # a parameter the residuals do not depend on at all (an exact zero column of the
+    # sensitivities) has no standard error; it is held aside so that the others keep theirs
+    # (its column is zero, so it does not change theirs). FitResult.insensitive names it.
+    keep = [a for a in range(len(inner)) if scale[a] > 0]
+    if not keep:
+        return stderr, correlated
+    inner = [inner[a] for a in keep]
+    J, scale = J[:, keep], scale[keep]
     Js = J / scale
     try:
         cov = np.linalg.inv(Js.T @ Js) * (sse / dof)

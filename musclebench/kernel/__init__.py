@@ -1,10 +1,15 @@
-"""The kernel compiler: one compiled ICE kernel per combination, composed from its laws.
+"""The kernel compiler: each sub-model's laws compiled once, one ICE kernel for all combinations.
 
 - :mod:`~musclebench.kernel.laws` finds a sub-model's laws and fingerprints their source;
-- :mod:`~musclebench.kernel.compose` generates, compiles and caches the combination kernel;
-- :mod:`~musclebench.kernel.equilibrium` and :mod:`~musclebench.kernel.integrator` are the
-  template source every kernel is made of (CE velocity from the force equilibrium; explicit and
-  stiff integration, dense output, output assembly); they name no sub-model;
+- :mod:`~musclebench.kernel.submodel` compiles and caches one sub-model's laws as C callbacks,
+  with their tangents (:mod:`~musclebench.kernel.autodiff`);
+- :mod:`~musclebench.kernel.abi` is the interface between them and the template (signatures,
+  address-table slots, layout);
+- :mod:`~musclebench.kernel.template` (CE velocity from the force equilibrium, static
+  equilibrium, outputs, the core laws, the role contracts and the tangents of all of them) and
+  :mod:`~musclebench.kernel.integrator` (explicit and stiff integration, dense output, forward
+  sensitivities) are compiled once for every combination and name no sub-model;
+- :mod:`~musclebench.kernel.compose` puts a combination together (its address table);
 - :mod:`~musclebench.kernel.status` holds the status codes;
 - :mod:`~musclebench.kernel.guard` recovers a law's exception from compiled code and stops it on
   Ctrl-C; :mod:`~musclebench.kernel.cache` says where compiled code is kept.

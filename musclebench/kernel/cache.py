@@ -5,12 +5,13 @@ the cache directory, never in the package.
 ``~/.cache/musclebench``); if it cannot be written, a directory of the user's in the system's
 temporary directory. It holds
 
-- ``kernels/mbk_<hash>.py``: the generated module of one combination
-  (:mod:`musclebench.kernel.compose`), and ``kernels/mbk_<hash>/`` numba's cache of it;
+- ``kernels/mbs_<hash>.py``: the generated wrappers of one sub-model's laws
+  (:mod:`musclebench.kernel.submodel`), and ``kernels/mbs_<hash>/`` numba's cache of them;
 - ``numba/<module>-<hash>/``: numba's cache of musclebench's own compiled modules (the
-  integrator, :mod:`musclebench.kernel.guard`), the hash covering every source file of the
-  module's package directory (a changed status code in ``status.py`` invalidates the integrator
-  that copied it, not only a changed ``integrator.py``), so installs of different versions can
+  template, the integrator, :mod:`musclebench.kernel.guard`), the hash covering every source
+  file of the module's package directory and the core laws it compiles in
+  (``model/elements.py``): a changed status code in ``status.py`` invalidates the integrator
+  that copied it, not only a changed ``integrator.py``; installs of different versions can
   share one cache directory.
 
 numba decides where cache files go with *locators*; musclebench registers one that claims only
@@ -33,7 +34,7 @@ from typing import Optional
 PACKAGE = Path(__file__).resolve().parents[1]
 #: Cache files numba writes (index and data).
 SUFFIXES = (".nbi", ".nbc")
-_KERNEL_FILE = re.compile(r"mbk_[0-9a-f]+\.py")
+_KERNEL_FILE = re.compile(r"mb[ks]_[0-9a-f]+\.py")
 
 
 def cache_dir() -> Path:
@@ -63,10 +64,14 @@ def writable_dir(name: str) -> Path:
         return d
 
 
+#: Sources compiled into every module of the kernel package beside its own directory's.
+_ALSO = (PACKAGE / "model" / "elements.py",)
+
+
 @functools.lru_cache(maxsize=None)
 def _package_stamp(directory: Path) -> str:
     h = hashlib.sha256()
-    for path in sorted(directory.glob("*.py")):
+    for path in sorted(directory.glob("*.py")) + list(_ALSO):
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
@@ -155,3 +160,19 @@ def install_locator() -> None:
     classes = impl._locator_classes
     classes.insert(0, MusclebenchCacheLocator)
     _installed = True
+
+
+_scratch: Optional[Path] = None
+
+
+def scratch_dir() -> Path:
+    """This process's directory for compiled code that must not be cached (a law reads a value
+    its fingerprint cannot cover); removed at exit."""
+    global _scratch
+    if _scratch is None:
+        import atexit
+        import shutil
+
+        _scratch = Path(tempfile.mkdtemp(prefix="musclebench-kernels-"))
+        atexit.register(shutil.rmtree, _scratch, ignore_errors=True)
+    return _scratch

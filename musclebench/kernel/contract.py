@@ -13,7 +13,7 @@ Two kinds of check (docs/plugins.md, "What musclebench checks"):
   without a registry, when their kernel is composed.
 - **The role contracts at a grid of states** (:func:`role_problems` at the default parameter
   values when the plugin registers; the same template functions of
-  :mod:`musclebench.kernel.equilibrium` run compiled at the start of every ICE for the values
+  :mod:`musclebench.kernel.template` run compiled at the start of every ICE for the values
   it is given, so presets, ``--set`` and every step of a fit are covered): the eccentric branch
   is continuous with the concentric one at v = 0 and non-decreasing in v, the SEE is zero up to
   its slack length and non-decreasing, the SDE non-decreasing in the elongation rate (linear
@@ -39,7 +39,7 @@ from ..model import elements
 from ..model.elements import CEParameters
 from ..model.roles import LAW_ARGUMENTS
 from ..parameters import model_problems
-from . import equilibrium, status
+from . import status, template
 from .laws import laws_of
 
 #: The record arguments of a law (by their name in :data:`LAW_ARGUMENTS`).
@@ -265,42 +265,12 @@ def law_problems(submodel: object) -> list[str]:
 
 
 # -- the role contracts at a grid of states ----------------------------------------------------
-#: kernel name of each law: role → {law: kernel name}
-_KERNEL_NAMES = {
-    "activation": {"initial_state": "act_initial_state", "derivative": "act_derivative",
-                   "activity": "act_activity"},
-    "eccentric": {"force": "ecc_force", "hyperbola": "ecc_hyperbola"},
-    "series": {"see_force": "see_force", "slack_length": "see_slack_length",
-               "damping": "ser_damping", "sde_force": "ser_sde_force"},
-}
-
-
-@functools.lru_cache(maxsize=1)
-def _template_code() -> types.CodeType:
-    with open(status.__file__, encoding="utf-8") as fh:
-        src = fh.read() + "\n\n"
-    with open(equilibrium.__file__, encoding="utf-8") as fh:
-        src += fh.read()
-    return compile(src, equilibrium.__file__, "exec")
-
-
-def template_functions(laws: dict[str, Callable], has_hyperbola: bool, has_damping: bool
-                       ) -> dict[str, object]:
-    """The namespace of the status and equilibrium templates run as plain Python with ``laws``
-    bound under their kernel names (those not given are unbound: a template function that
-    calls one fails), exactly as the uncompiled kernel runs them."""
-    ns: dict[str, object] = {"__name__": "musclebench_contract_check",
-                             "HAS_HYPERBOLA": has_hyperbola, "HAS_DAMPING": has_damping}
-    ns.update(elements.CORE_LAWS)
-    ns.update(laws)
-    exec(_template_code(), ns)
-    return ns
-
-
 def _role_namespace(submodel: object) -> dict[str, object]:
-    role = submodel.role  # type: ignore[attr-defined]
-    laws = {_KERNEL_NAMES[role][law]: f for law, f in laws_of(submodel).items() if f is not None}
-    return template_functions(laws, "ecc_hyperbola" in laws, "ser_damping" in laws)
+    """``{"<role>_contract": check}``: the template's role contract of ``submodel`` run
+    uncompiled, ``check(ce, own)`` (see :func:`musclebench.kernel.compose.role_contract_check`)."""
+    from .compose import role_contract_check
+
+    return {f"{submodel.role}_contract": role_contract_check(submodel)}  # type: ignore[attr-defined]
 
 
 def role_problems(submodel: object) -> list[str]:
@@ -326,7 +296,7 @@ def _fmt(x: float) -> str:
 
 def describe(submodel: object, found: tuple, ce, values: str, named: bool = True) -> str:
     """The message for a contract violation ``found`` = (status, value, a, b, c) of a template
-    check (see :func:`musclebench.kernel.equilibrium.eccentric_contract` and its siblings);
+    check (see :func:`musclebench.kernel.template.eccentric_contract` and its siblings);
     ``named``: it starts with the role and name of the sub-model."""
     message = _describe(submodel, found, ce, values)
     if named:
@@ -424,12 +394,12 @@ def unbalanced(comb, p, l_ce: float, q: float, residual: float, where: str) -> s
     fi = elements.f_isom(l_ce, ce)
     a_rel, b_rel = elements.hill_constants(l_ce, q, ce)
     qf = q * fi
-    v0 = equilibrium.CONTRACT_V[0] * ce.l_opt * b_rel
+    v0 = template.CONTRACT_V[0] * ce.l_opt * b_rel
     try:
         f0 = force(v0, q, fi, a_rel, b_rel, ce, pe)
     except Exception:  # noqa: BLE001
         f0 = math.nan
-    tol = equilibrium.CONTINUITY_RTOL * qf + equilibrium.CONTINUITY_ATOL * (qf + a_rel)
+    tol = template.CONTINUITY_RTOL * qf + template.CONTINUITY_ATOL * (qf + a_rel)
     if not abs(f0 - qf) <= tol:
         return (f"{head}: eccentric sub-model {comb.eccentric.name!r}: its law "
                 f"{force.__qualname__} is discontinuous at v = 0: it returns F_CE/F_max = "
@@ -500,4 +470,4 @@ def check_submodel(submodel: object) -> list[str]:
 
 
 __all__ = ["law_problems", "role_problems", "check_submodel", "require_valid", "diagnose",
-           "describe", "template_functions", "records", "CONTRACT_ROLES"]
+           "describe", "records", "CONTRACT_ROLES"]

@@ -46,7 +46,8 @@ STOP_SIGNALS = ((signal.SIGINT, 130, b"musclebench: interrupted\n"),
 
 def _hook(unraisable) -> None:
     records = getattr(_tls, "records", None)
-    if records is not None and "numba" in str(getattr(unraisable, "object", "")):
+    where = str(getattr(unraisable, "object", ""))
+    if records is not None and ("numba" in where or "musclebench_law_callback" in where):
         records.append(unraisable.exc_value if unraisable.exc_value is not None
                        else unraisable.exc_type())
         return

@@ -1,11 +1,11 @@
 """Status codes of a composed ICE kernel and the layout of its ``info`` vector.
 
-Plain integer constants: the kernel compiler copies this module into every combination kernel
-(where numba treats them as compile-time constants), and :mod:`musclebench.simulate` reads them
+Plain integer constants: the template, the integrator and the sub-models' compiled laws read
+them (numba treats them as compile-time constants), and :mod:`musclebench.simulate` reads them
 to turn a status into a typed error that names the sub-model and what its law returned.
 
-``LAW_RAISED`` is 0 on purpose: an exception raised by a law inside a compiled interface function
-(a numba C callback) cannot propagate; numba reports it to ``sys.unraisablehook`` and the
+``LAW_RAISED`` is 0 on purpose: an exception raised by a law inside its compiled wrapper (a numba
+C callback, :mod:`musclebench.kernel.abi`) cannot propagate; numba reports it to ``sys.unraisablehook`` and the
 callback returns 0. With 0 meaning "raised", the integrator stops at the first such call instead
 of taking the 0 for a valid result, and :mod:`musclebench.kernel.guard` recovers the exception.
 Compare statuses only with these names, never with literal numbers.
@@ -31,6 +31,9 @@ SEE_DECREASING = 16     # SEE force not zero up to the slack length, or decreasi
 SDE_DECREASING = 17     # SDE force decreasing in the elongation rate (or R_SE outside [0, 1])
 NOT_AT_REST = 18        # activation derivative at the initial state with sigma = 0 not zero
 NOT_BALANCED = 19       # the force residual jumps across zero: no root (a law discontinuous in v)
+# forward sensitivities
+BAD_TANGENT = 20       # a sensitivity is not finite, or the force balance does not fall with v
+SENS_STIFF = 21        # the ICE turned stiff: its sensitivities are not integrated (forces are)
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

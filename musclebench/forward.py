@@ -211,8 +211,9 @@ class ForwardModel:
                           ) -> tuple[np.ndarray, Optional[np.ndarray], list[int]]:
         """F_MTC of trial ``i`` and its exact derivatives (forward sensitivities, one
         integration) with respect to the entries of x that move it: (forces, dF/dx[cols]
-        as samples × len(cols), cols). The derivatives are ``None`` if the ICE turned stiff
-        (the stiff integrator has no sensitivities); the forces are then simulated alone.
+        as samples × len(cols), cols). The derivatives are ``None`` if the stiff integrator
+        could not carry them (status SENS_STIFF: a singular stage system); the forces are
+        then simulated alone.
 
         Raises
         ------
@@ -246,8 +247,8 @@ class ForwardModel:
             The point and the forces there (one array per trial).
         method
             ``"exact"`` (default): the kernel's forward sensitivities, one integration per
-            trial, exact to the integrator's tolerance; a trial whose ICE turns stiff (which
-            has no sensitivities) gets finite differences. ``"fd"``: finite differences for
+            trial, exact to the integrator's tolerance (stiff ICEs included); a trial whose
+            stiff stage system cannot be solved (SENS_STIFF) gets finite differences. ``"fd"``: finite differences for
             every column (``steps``/``central`` imply it).
         steps
             Absolute step of each entry of x for finite differences (default:

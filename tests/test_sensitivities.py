@@ -311,24 +311,62 @@ def test_a_law_without_derivatives_gets_central_differences_with_one_warning():
 
 
 # ---- whole ICEs ----------------------------------------------------------------------------------------
-def test_an_ice_that_turns_stiff_reports_it_instead_of_sensitivities():
-    """Undamped near the eccentric asymptote the ICE turns stiff; the stiff method has no
-    sensitivities: SENS_STIFF, nothing written into the derivatives, while the same ICE without
-    them runs (the caller falls back to differences of ICEs)."""
+def test_an_ice_that_turns_stiff_integrates_its_sensitivities_with_the_radau_stages():
+    """Undamped near the eccentric asymptote the ICE turns stiff (the Radau method takes
+    over); its sensitivities go on with the Radau stages and match central differences of whole
+    ICEs (Richardson-extrapolated from relative steps 1e-2 and 5e-3, at rtol 1e-11): they
+    used to be reported missing (SENS_STIFF) and the fit fell back to differences of k + 1
+    stiff ICEs per trial."""
     comb = mb.combination("zajac", "exponential", "undamped")
     k = kernel_for(comb)
     vec = np.array(comb.parameters("piglet").vector)
-    dirs = np.array([comb.vector_index(n) for n in comb.fitted_by_default()] + [-1, -2])
+    names = comb.fitted_by_default()
+    idx = [comb.vector_index(n) for n in names]
+    dirs = np.array(idx + [-1, -2])
     times = np.round(np.arange(301) * 5e-3, 12)
-    out = np.empty((8 + k.n_state, times.size))
-    info = np.zeros(status.INFO_SIZE)
-    assert k.simulate(vec, 0.0633, 0.1, 1.1, 1.5, times, 2e-8, 1e-10, 1e-9, 50000, out,
-                      info) == status.OK
+    l_mtc = 0.0633
+
+    def ice(v, t_on=0.1, t_off=1.1, d=None, rtol=2e-8):
+        out = np.empty((8 + k.n_state, times.size))
+        info = np.zeros(status.INFO_SIZE)
+        dF = np.full((0 if d is None else len(d), times.size), np.nan)
+        s = k.simulate(v, l_mtc, t_on, t_off, 1.5, times, rtol, 1e-10 * rtol / 2e-8,
+                       1e-9 * rtol / 2e-8, 200000, out, info, d, dF)
+        assert s == status.OK
+        return out[0], dF, info
+
+    plain, _, info = ice(vec)
     assert info[status.INFO_STIFF_STEPS] > 0
-    dF = np.full((len(dirs), times.size), np.nan)
-    assert k.simulate(vec, 0.0633, 0.1, 1.1, 1.5, times, 2e-8, 1e-10, 1e-9, 50000, out,
-                      np.zeros(status.INFO_SIZE), dirs, dF) == status.SENS_STIFF
-    assert np.isnan(dF).all()
+    forces, dF, info = ice(vec, d=dirs)
+    assert info[status.INFO_STIFF_STEPS] > 0
+    np.testing.assert_allclose(forces, plain, rtol=0, atol=1e-8)
+    keep = (np.abs(times - 0.1) > 6e-3) & (np.abs(times - 1.1) > 6e-3)
+
+    def central(c, rel):
+        if c < len(idx):
+            h = rel * abs(vec[idx[c]])
+            vp, vm = vec.copy(), vec.copy()
+            vp[idx[c]] += h
+            vm[idx[c]] -= h
+            return (ice(vp, rtol=1e-11)[0] - ice(vm, rtol=1e-11)[0]) / (2 * h)
+        h = rel * 1e-3
+        on = (0.1 + h, 0.1 - h) if c == len(idx) else (0.1, 0.1)
+        off = (1.1 + h, 1.1 - h) if c > len(idx) else (1.1, 1.1)
+        return (ice(vec, on[0], off[0], rtol=1e-11)[0]
+                - ice(vec, on[1], off[1], rtol=1e-11)[0]) / (2 * h)
+
+    errors = {}
+    for c, name in enumerate(names + ["t_on", "t_off"]):
+        d1, d2 = central(c, 1e-2), central(c, 5e-3)
+        ref = (4 * d2 - d1) / 3
+        errors[name] = float(np.abs(dF[c] - ref)[keep].max() / np.abs(ref).max())
+    # measured: 1e-6..1.3e-5 of the column's range; activation.q0 4e-5, the differences' own
+    # error (its steps of 1e-6 move F_MTC by little more than the stiff ICEs' noise)
+    worst = max(v for n, v in errors.items() if n != "t_off")
+    assert worst <= 1e-4, errors
+    # t_off: the relaxation crosses v_CE = 0, F_CE's kink (as in the non-stiff integrator,
+    # test_sensitivities_after_the_ce_starts_lengthening)
+    assert errors["t_off"] <= 1e-3, errors
 
 
 def _combinations():
@@ -371,8 +409,8 @@ def _ice(k, vec, l_mtc, t_on=T_ON, t_off=T_OFF, dirs=None, rtol=RTOL):
 
 
 def _lengths(comb):
-    """Lengths of the ICEs: the undamped exponential branch turns stiff (no sensitivities) at
-    the shorter ones."""
+    """Lengths of the ICEs: the undamped exponential branch turns stiff at the shorter ones
+    (tested apart: test_an_ice_that_turns_stiff_integrates_its_sensitivities_with_the_radau_stages)."""
     if comb.series.name == "undamped" and comb.eccentric.name == "exponential":
         return (0.0664, 0.0677)
     return LENGTHS

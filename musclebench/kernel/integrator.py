@@ -175,16 +175,39 @@ def _jacobian(y, f0, sigma, lmtc, T, L, p, res, scr, atol, v, J, yt, ft, info):
 
 @njit(cache=True)
 def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, times,
-                  ys, vs, j, info, h):
+                  ys, vs, j, info, h, S, Ss, W, ldw, R, nd):
     """Integrate from t to t1 (same stimulation) with the 3-stage Radau IIA method; ``f0`` =
     f(y). Simplified Newton iterations on the collocation system (3·ny unknowns, Jacobian
     recomputed every step) handle the strong nonlinearity near the eccentric asymptote, where
     linearly implicit (Rosenbrock) methods need tiny steps. Updates y in place. Returns
-    (status, j)."""
+    (status, j).
+
+    With nd > 0 directions, the sensitivities S (ny × nd, row-major; updated in place, dense
+    output to Ss) are integrated by the same Radau IIA method (staggered direct method): after
+    each accepted step, the collocation system of the linear sensitivity equations
+    S' = f_y S + f_θ at the step's final stage states is solved exactly (one LU of
+    I − h (A_ab f_y(Y_b)) for all directions), f_y and f_θ from the tangents of the laws
+    (:func:`~musclebench.kernel.template.sensitivity_rhs` along unit vectors: no
+    differences). The step size follows the state's error alone. SENS_STIFF if a stage cannot
+    be evaluated or that matrix is singular (the caller falls back to differences of ICEs)."""
     res = np.empty(2)
     ny = y.shape[0]
     m = 3 * ny
     n = times.shape[0]
+    nm = ny * nd
+    Ya = np.empty((3, ny))
+    va = np.empty(3)
+    ZS = np.zeros((3, max(nm, 1)))
+    GS = np.empty((3, max(nm, 1)))
+    G0 = np.empty(max(nm, 1))
+    Xs = np.empty(max(nm, 1))
+    QS = np.empty((max(nm, 1), 3))
+    Jb = np.empty((3, ny, ny))
+    Ms = np.empty((m, m))
+    pivs = np.empty(m, dtype=np.int64)
+    dS = np.empty(m)
+    Wp = array_ptr(W)
+    Rp = array_ptr(R)
     J = np.empty((ny, ny))
     M = np.empty((m, m))
     piv = np.empty(m, dtype=np.int64)
@@ -324,7 +347,70 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
             continue
         if st != OK:
             return _fail(info, st, t + h, yn, res[1], T, L, p, scr), j
+        if nd > 0:
+            # the sensitivities' stages ZS_a = h Σ_b A_ab g_b(S + ZS_b), g_b(X) = f_y(Y_b) X +
+            # f_θ(Y_b), linear in X: f_y(Y_b) from the tangents along unit vectors (exact, no
+            # differences), then one LU of I − h (A_ab f_y(Y_b)) for every direction
+            for a in range(3):
+                for i in range(ny):
+                    Ya[a, i] = y[i] + Z[a, i]
+                st = rhs(T, L, array_ptr(Ya[a]), sigma, lmtc, p, F[a, 0], array_ptr(ft),
+                         array_ptr(res), scr)
+                info[INFO_RHS] += 1
+                if st != OK:
+                    return SENS_STIFF, j
+                va[a] = res[0]
+                for k in range(nm):
+                    Xs[k] = 0.0
+                st = sensitivity_rhs(T, L, array_ptr(Ya[a]), va[a], sigma, lmtc, p,
+                                     array_ptr(Xs), nd, Wp, ldw, Rp, scr, array_ptr(G0))
+                if st != OK:
+                    return _fail(info, st, t + _RC[a] * h, Ya[a], 0.0, T, L, p, scr), j
+                for i in range(ny):
+                    for k in range(nm):
+                        Xs[k] = 0.0
+                    for c in range(nd):
+                        Xs[i * nd + c] = 1.0
+                    st = sensitivity_rhs(T, L, array_ptr(Ya[a]), va[a], sigma, lmtc, p,
+                                         array_ptr(Xs), nd, Wp, ldw, Rp, scr, array_ptr(GS[a]))
+                    if st != OK:
+                        return _fail(info, st, t + _RC[a] * h, Ya[a], 0.0, T, L, p, scr), j
+                    for r in range(ny):
+                        Jb[a, r, i] = GS[a, r * nd] - G0[r * nd]
+                for k in range(nm):
+                    Xs[k] = S[k]
+                st = sensitivity_rhs(T, L, array_ptr(Ya[a]), va[a], sigma, lmtc, p,
+                                     array_ptr(Xs), nd, Wp, ldw, Rp, scr, array_ptr(GS[a]))
+                if st != OK:
+                    return _fail(info, st, t + _RC[a] * h, Ya[a], 0.0, T, L, p, scr), j
+            for a in range(3):
+                for b in range(3):
+                    for i in range(ny):
+                        for k in range(ny):
+                            Ms[a * ny + i, b * ny + k] = -h * _RA[a, b] * Jb[b, i, k]
+            for i in range(m):
+                Ms[i, i] += 1.0
+            if not _lu(Ms, pivs):
+                return SENS_STIFF, j
+            for c in range(nd):
+                for a in range(3):
+                    for i in range(ny):
+                        acc = 0.0
+                        for b in range(3):
+                            acc += _RA[a, b] * GS[b, i * nd + c]
+                        dS[a * ny + i] = h * acc
+                _lu_solve(Ms, pivs, dS)
+                for a in range(3):
+                    for i in range(ny):
+                        ZS[a, i * nd + c] = dS[a * ny + i]
         t_new = t + h if t + h < t1 else t1
+        if nd > 0:
+            for k in range(nm):
+                for r in range(3):
+                    acc = 0.0
+                    for a in range(3):
+                        acc += ZS[a, k] * _RP[a, r]
+                    QS[k, r] = acc
         # dense output: the collocation polynomial y + Q [x, x^2, x^3], Q = Z^T P
         for i in range(ny):
             for k in range(3):
@@ -337,7 +423,11 @@ def radau_segment(t, t1, y, f0, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps
             for i in range(ny):
                 ys[j, i] = y[i] + Q[i, 0] * x + Q[i, 1] * x * x + Q[i, 2] * x * x * x
             vs[j] = (Q[0, 0] + 2.0 * Q[0, 1] * x + 3.0 * Q[0, 2] * x * x) / h
+            for k in range(nm):
+                Ss[j, k] = S[k] + QS[k, 0] * x + QS[k, 1] * x * x + QS[k, 2] * x * x * x
             j += 1
+        for k in range(nm):
+            S[k] += ZS[2, k]
         t = t_new
         h_old = h
         for i in range(ny):
@@ -365,7 +455,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
     are integrated with the same stages (forward sensitivity equations: their right-hand side
     is the tangent of the state's, :func:`musclebench.kernel.template.sensitivity_rhs`) and
     their dense output goes to Ss; the step size follows the state's error alone. A segment
-    that turns stiff then ends with SENS_STIFF (the stiff method has no sensitivities)."""
+    that turns stiff goes on with :func:`radau_segment`, sensitivities included."""
     res = np.empty(2)
     ny = y.shape[0]
     n = times.shape[0]
@@ -514,12 +604,11 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
                 nonstiff_count = 0
                 stiff_count += 1
                 if stiff_count >= _STIFF_COUNT and t < t1:
-                    if M > 0:
-                        return SENS_STIFF, j
                     for i in range(ny):
                         k0[i] = K[0, i]
                     return radau_segment(t, t1, y, k0, sigma, lmtc, T, L, p, scr, rtol, atol,
-                                         max_steps, times, ys, vs, j, info, 20.0 * h)
+                                         max_steps, times, ys, vs, j, info, 20.0 * h, S, Ss, W,
+                                         ldw, R, M)
             else:
                 nonstiff_count += 1
                 if nonstiff_count >= _NONSTIFF_RESET:
@@ -544,8 +633,9 @@ def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x,
     With M = len(dirs) > 0, also the derivatives of F_MTC at every sample time along M
     directions into dF (M × samples): ``dirs[c] >= 0`` is the parameter vector's entry c,
     -1 the switching-on time, -2 the switching-off time (whose sensitivities start at their
-    switch with the jump of the state's derivative). Returns SENS_STIFF (forces not filled)
-    if the ICE turns stiff."""
+    switch with the jump of the state's derivative); an ICE that turns stiff integrates them
+    with the Radau stages. Returns SENS_STIFF (forces not filled) if that stage iteration
+    does not converge."""
     n = times.shape[0]
     M = dirs.shape[0]
     for k in range(INFO_SIZE):

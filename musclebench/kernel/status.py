@@ -33,7 +33,7 @@ NOT_AT_REST = 18        # activation derivative at the initial state with sigma 
 NOT_BALANCED = 19       # the force residual jumps across zero: no root (a law discontinuous in v)
 # forward sensitivities
 BAD_TANGENT = 20       # a sensitivity is not finite, or the force balance does not fall with v
-SENS_STIFF = 21        # the ICE turned stiff: its sensitivities are not integrated (forces are)
+SENS_STIFF = 21        # the stiff method could not carry the sensitivities (a stage system singular or not evaluable)
 
 # info vector: where the run stopped and what it did
 INFO_T = 0             # time of the failure [s]

@@ -2,7 +2,7 @@
 
 Prints, in one run:
 
-1. for every built-in combination and for the two example plugins (installed into a temporary
+1. for every built-in combination and for the three example plugins (installed into a temporary
    directory for the run): the median time of one piglet ICE (1.5 s, output every 1 ms) at each
    of the eight lengths, the integrator steps (and how many the stiff method took) and the
    accuracy, max |ΔF_MTC| against the same kernel at rtol 1e-12;
@@ -12,8 +12,8 @@ Prints, in one run:
    a comparable accuracy, as the speed baseline;
 4. the uncompiled path (the same kernel source in plain Python) as the debugging baseline.
 
-Targets: damped built-ins median ≤ 0.3 ms per ICE (aim 0.15), max |ΔF| ≤ 1e-4 N; undamped
-≤ 2 ms per ICE; examples within 1.5× of their nearest built-in.
+Targets: damped built-ins median ≤ 0.2 ms per ICE (issue 20), max |ΔF| ≤ 1e-4 N; undamped
+≤ 2 ms per ICE; examples within 1.3× of their nearest built-in (issue 20; 1.5× before).
 
     python benchmarks/bench_simulate.py [--quick] [--json FILE]
 """
@@ -34,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = ("musclebench-asymmetric-activation", "musclebench-tanh-eccentric")
+EXAMPLES = ("musclebench-asymmetric-activation", "musclebench-tanh-eccentric",
+            "musclebench-eyring-series")
 LENGTHS = (0.0523, 0.0541, 0.0560, 0.0578, 0.0615, 0.0633, 0.0664, 0.0677)
 TIMES = np.arange(1501) * 1e-3
 BUILTIN = [(activation, eccentric, series)
@@ -48,6 +49,10 @@ PAIRS = {
     ("hatze", "tanh", "haeufle2014"): ("hatze", "exponential", "haeufle2014"),
     ("zajac", "tanh", "constant-damping"): ("zajac", "exponential", "constant-damping"),
     ("hatze", "tanh", "undamped"): ("hatze", "exponential", "undamped"),
+    # the Eyring (asinh) damping law, an sde_force without a closed form, against the built-in
+    # force-dependent damping
+    ("hatze", "haeufle2014", "eyring"): ("hatze", "haeufle2014", "haeufle2014"),
+    ("zajac", "exponential", "eyring"): ("zajac", "exponential", "haeufle2014"),
 }
 
 
@@ -165,7 +170,7 @@ def main(argv=None) -> int:
             ratios["/".join(ex)] = med[ex] / med[ref]
             print(f"{'/'.join(ex):38}{med[ex]:8.3f}{'/'.join(ref):>38}{med[ref]:8.3f}"
                   f"{med[ex] / med[ref]:8.2f}")
-    print(f"worst ratio {max(ratios.values()):.2f} (target <= 1.5)")
+    print(f"worst ratio {max(ratios.values()):.2f} (target <= 1.3)")
 
     print("\n3. straightforward solve_ivp implementation (benchmarks/_baseline_solve_ivp.py)")
     sys.path.insert(0, str(ROOT / "benchmarks"))

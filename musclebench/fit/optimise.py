@@ -380,7 +380,7 @@ def _fit_problem(problem: FitProblem, starts: int, seed: int, max_nfev: int,
         return run.failed(str(exc))
 
 
-#: Starts whose end points lie within this relative distance (× max(|x|, bound range 1e-3))
+#: Starts whose end points lie within this relative distance (× max(abs(x), 1e-3 · bound range))
 #: of each other in every parameter are the same point (a warm start is not run twice).
 SAME_POINT_RTOL = 1e-6
 

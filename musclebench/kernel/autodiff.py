@@ -1,6 +1,6 @@
 """Forward-mode automatic differentiation of the scalar laws, source to source.
 
-:func:`tangent` turns a law ``f(a1, …, an)`` (a plain function of floats, tuples of floats and
+The function :func:`tangent` turns a law ``f(a1, …, an)`` (a plain function of floats, tuples of floats and
 parameter records, as described in :mod:`musclebench.model.roles`) into a new plain Python
 function ``f_jvp(a1, …, an, a1_d, …, an_d) -> (out, out_d)``: the primal result, bit for bit
 what ``f`` returns, and its directional derivative along the tangent inputs (a
@@ -86,8 +86,8 @@ Rules at non-differentiable and singular points
   (as any automatic differentiation does). :func:`musclebench.model.elements.power` has an
   exact hand-written tangent (:data:`CUSTOM_TANGENTS`), 0 there.
 
-Arguments
----------
+Which arguments get tangents
+----------------------------
 The tangent of an argument is read only where the argument enters a differentiable operation:
 an integer or boolean argument used as a count, an index or in conditions never has its
 tangent read; one used in arithmetic (``n * x``) needs a zero tangent in the call (``0.0``), or
@@ -96,7 +96,7 @@ their tangent arguments are never read.
 
 Vector tangents
 ---------------
-:func:`vector_tangent` generates the multi-lane form the kernel's tangent wrappers call
+The function :func:`vector_tangent` generates the multi-lane form the kernel's tangent wrappers call
 (:mod:`musclebench.kernel.submodel`): for the *kinds* of a law's arguments (float, inactive,
 a tuple of floats such as the activation state, a parameter record with given fields) a
 function ``f(args, rows, W, ldw, nl, tmp, outs) -> out`` that returns the primal, computed
@@ -115,16 +115,16 @@ tangent is non-zero, as in the scalar tangent. The ``==`` rule is decided lane b
 lane leaves the equality the generic path is taken, if none does the branch taken; otherwise
 the function is recomputed one lane at a time. Helpers get vector functions of their own,
 called with the rows past the caller's (so their temporaries never overwrite a live row);
-:attr:`VectorTangent.tmp_rows` is the workspace a law needs. On top of what :func:`tangent`
+The attribute :attr:`VectorTangent.tmp_rows` is the workspace a law needs. On top of what :func:`tangent`
 refuses, a vector tangent refuses recursion (its workspace could not be bounded) and tuples
 whose structure is only known at run time (slices with computed bounds, tuples of tuples
 indexed at run time).
 
-The kernel compiler
--------------------
+How the kernel compiler uses it
+-------------------------------
 A :class:`Differentiator` with a ``namespace`` (the dictionary of a generated kernel module)
 differentiates template functions of that module: calls of a name ``g`` become calls of
-:func:`jvp_name` ``(g)`` = ``g_jvp``, resolved in the namespace at run time, and every tangent
+The name :func:`jvp_name` ``(g)`` = ``g_jvp``, resolved in the namespace at run time, and every tangent
 it generates for a callee found there is bound into the namespace under that name
 (:attr:`Differentiator.bound` lists them). A callee whose globals are the namespace (or those of
 the template function asked for) is a template function and differentiated the same way; any

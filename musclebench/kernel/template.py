@@ -51,7 +51,7 @@ CONTRACT_V = (1e-12, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
 CONTRACT_SEE = (0.5, 1.0, 1.001, 1.01, 1.03, 1.1, 1.2, 1.5, 2.0)
 #: SEE elongation rates of the SDE check, × ℓ_opt B_rel0
 CONTRACT_DV = (-1.0, -0.1, -0.01, 0.0, 0.01, 0.1, 1.0)
-#: continuity at v = 0: |F(0⁺)/F_max − q F_isom| <= RTOL q F_isom + ATOL (q F_isom + A_rel)
+#: continuity at v = 0: abs(F(0⁺)/F_max − q F_isom) <= RTOL q F_isom + ATOL (q F_isom + A_rel)
 CONTINUITY_RTOL = 1e-6
 CONTINUITY_ATOL = 1e-9
 #: a force lower than an earlier one by more than this share of it is a decrease (round-off
@@ -59,7 +59,7 @@ CONTINUITY_ATOL = 1e-9
 MONOTONE_RTOL = 1e-9
 #: SEE force [× F_max] that counts as zero at and below the slack length
 SLACK_FORCE = 1e-9
-#: d(state)/dt at rest allowed, × the largest |d(state)/dt| with σ = 1 at the same state
+#: d(state)/dt at rest allowed, × the largest abs(d(state)/dt) with σ = 1 at the same state
 REST_RTOL = 1e-9
 #: grid states with q F_isom below this are skipped (a branch scaled by q F_isom degenerates)
 CONTRACT_MIN_QF = 1e-4

@@ -96,7 +96,8 @@ class CombinationKernel:
         if dirs is None:
             dirs, dF = _NO_DIRS, _NO_DF
         return self.integrate(self.table, self.layout, self.n_state + 1, p, l_mtc, t_on, t_off,
-                              t_end, times, rtol, atol_l, atol_x, max_steps, out, info, dirs, dF)
+                              t_end, times, rtol, atol_l, atol_x, max_steps, out, info, dirs, dF,
+                              self._scratch())
 
     # -- the template's entry points at one state (tests, diagnostics) ----------------------
     def _scratch(self) -> np.ndarray:

@@ -623,7 +623,7 @@ def dp5_segment(t0, t1, y, sigma, lmtc, T, L, p, scr, rtol, atol, max_steps, tim
 
 @njit(cache=True)
 def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x, max_steps, out,
-             info, dirs, dF):  # noqa: D417 - SIGNATURE below lists the types
+             info, dirs, dF, scratch):  # noqa: D417 - SIGNATURE below lists the types
     """Integrate one ICE from its static equilibrium at t = 0 and fill ``out`` (one column per
     sample time; rows as :func:`musclebench.kernel.template.outputs` writes them). ``T`` and
     ``L`` are the combination's address table and layout, ``ny`` 1 + the number of activation
@@ -635,14 +635,15 @@ def simulate(T, L, ny, p, lmtc, t_on, t_off, t_end, times, rtol, atol_l, atol_x,
     -1 the switching-on time, -2 the switching-off time (whose sensitivities start at their
     switch with the jump of the state's derivative); an ICE that turns stiff integrates them
     with the Radau stages. Returns SENS_STIFF (forces not filled) if that stage iteration
-    does not converge."""
+    does not converge. ``scratch`` (at least max(16, 4 ny + 4) floats) is the template's
+    scratch space, owned by the caller: the template reads it through a pointer, and numba
+    would free a local array after its last use by name while the pointer is still in use."""
     n = times.shape[0]
     M = dirs.shape[0]
     for k in range(INFO_SIZE):
         info[k] = 0.0
     res = np.empty(2)
     y = np.empty(ny)
-    scratch = np.empty(max(16, 4 * ny + 4))
     rows = np.zeros(16, dtype=np.int64)
     ldw = M + 1
     W = np.zeros(workspace_rows(L) * ldw if M > 0 else 1)
@@ -737,4 +738,4 @@ _F2 = nt.float64[:, ::1]
 #: The argument types :func:`simulate` is compiled for (explicitly, so that a damaged cache is
 #: found when the kernel is built, not in the middle of a fit).
 SIGNATURE = (_I1, _I1, nt.int64, _F1, nt.float64, nt.float64, nt.float64, nt.float64, _F1,
-             nt.float64, nt.float64, nt.float64, nt.int64, _F2, _F1, _I1, _F2)
+             nt.float64, nt.float64, nt.float64, nt.int64, _F2, _F1, _I1, _F2, _F1)

@@ -17,7 +17,8 @@ What is measured, each figure beside its baseline:
    two must agree on the best combination, its SSE (30.1139 N²) and the order of the six
    Hatze combinations.
 2. Cold start: the default comparison with empty kernel and numba caches, against part 1's
-   warm time (target ≤ 1.5×).
+   warm time (target ≤ 1.5×); then, in a fresh process with the warm cache, the time until a
+   combination of compiled sub-models is ready (target ≤ 1 s).
 3. Per-ICE time of the damped built-ins on one piglet ICE (min of repeats; target ≤ 0.2 ms).
 4. (``--evidence``) ``--cv``, ``--bootstrap 50`` and ``--subsets backward`` wall times against
    their targets (60, 60 and 45 s).
@@ -111,6 +112,32 @@ def part_cold(warm_s: float) -> dict:
     return {"cold_s": cold_s, "warm_s": warm_s, "ratio": cold_s / warm_s}
 
 
+_READY = """
+import time
+t = time.perf_counter()
+import musclebench as mb
+from musclebench.kernel.compose import kernel_for
+t1 = time.perf_counter()
+kernel_for(mb.combination("zajac", "haeufle2014", "undamped"))
+t2 = time.perf_counter()
+kernel_for(mb.combination("hatze", "exponential", "constant-damping"))
+t3 = time.perf_counter()
+print(t1 - t, t2 - t1, t3 - t2)
+"""
+
+
+def part_ready() -> dict:
+    """A combination of compiled sub-models in a fresh process (warm cache): no compiling."""
+    _hr("2b. a combination of compiled sub-models, fresh process, warm cache")
+    proc = subprocess.run([sys.executable, "-c", _READY], capture_output=True, text=True,
+                          cwd=ROOT, check=True)
+    imp, first, further = (float(v) for v in proc.stdout.split())
+    print(f"import {imp:.2f} s; first kernel (loads the integrator and 3 sub-models) "
+          f"{first:.2f} s; a further combination {further:.3f} s; target <= 1 s: "
+          f"{'met' if first <= 1.0 else 'MISSED'}")
+    return {"import_s": imp, "first_s": first, "further_s": further}
+
+
 def part_ice(repeats: int = 300) -> dict:
     _hr("3. one piglet ICE (1.5 s, 1 ms output), damped built-ins, min of repeats")
     import musclebench as mb
@@ -163,6 +190,7 @@ def main() -> None:
           f"{os.getloadavg()[0]:.2f}")
     res = {"compare": part_compare()}
     res["cold"] = part_cold(res["compare"]["defaults_s"])
+    res["ready"] = part_ready()
     res["ice_ms"] = part_ice()
     if args.evidence:
         res["evidence"] = part_evidence()
